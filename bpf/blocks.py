@@ -1,0 +1,84 @@
+"""Hand-assembled PETSc blocks: row partitioning and CSR → distributed AIJ.
+
+Every constraint block is computed identically on all ranks as a global scipy CSR matrix (the
+rows are few and cheap, computed by vectorised numpy), then each rank inserts its own contiguous
+range of rows. No row is ever produced twice and no rank depends on another's geometry.
+"""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import scipy.sparse as sp
+from dolfinx import fem
+from petsc4py import PETSc
+
+
+def row_range(n: int, comm: MPI.Comm) -> tuple[int, int]:
+    """Contiguous block of ``n`` global rows owned by this rank (PETSc's default split)."""
+    q, r = divmod(n, comm.size)
+    start = comm.rank * q + min(comm.rank, r)
+    return start, start + q + (1 if comm.rank < r else 0)
+
+
+def petsc_aij(
+    matrix: sp.csr_matrix,
+    rows: tuple[int, int],
+    cols: tuple[int, int],
+    comm: MPI.Comm,
+) -> PETSc.Mat:
+    """Distributed AIJ from a global CSR ``matrix``; ``rows``/``cols`` are (local, global) sizes."""
+    r0 = comm.exscan(rows[0]) or 0
+    local = matrix[r0 : r0 + rows[0]].tocsr()
+    local.sum_duplicates()
+    local.sort_indices()
+    mat = PETSc.Mat().createAIJ(
+        size=(rows, cols),
+        csr=(local.indptr.astype(PETSc.IntType), local.indices.astype(PETSc.IntType), local.data),
+        comm=comm,
+    )
+    mat.assemble()
+    return mat
+
+
+def transpose(mat: PETSc.Mat) -> PETSc.Mat:
+    """An assembled explicit transpose of ``mat`` (a new matrix)."""
+    out = mat.copy()
+    out.transpose()
+    return out
+
+
+def velocity_layout(V: fem.FunctionSpace) -> tuple[int, int]:
+    """(local, global) sizes of the velocity block."""
+    imap, bs = V.dofmap.index_map, V.dofmap.index_map_bs
+    return imap.size_local * bs, imap.size_global * bs
+
+
+def space_layout(W: fem.FunctionSpace) -> tuple[int, int]:
+    """(local, global) sizes of any dolfinx space's block."""
+    return velocity_layout(W)
+
+
+def owned_nodes(V: fem.FunctionSpace) -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates (x, y) and global node indices of the velocity nodes owned by this rank."""
+    imap = V.dofmap.index_map
+    n = imap.size_local
+    coords = V.tabulate_dof_coordinates()[:n, :2]
+    return coords, imap.local_to_global(np.arange(n, dtype=np.int32))
+
+
+def gather_side(
+    V: fem.FunctionSpace, axis: int, value: float, tol: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """All velocity nodes with coordinate ``axis`` equal to ``value`` (replicated on every rank).
+
+    Returns the other coordinate along the side (sorted) and the global node indices.
+    """
+    coords, nodes = owned_nodes(V)
+    on = np.abs(coords[:, axis] - value) < tol
+    parts = V.mesh.comm.allgather((coords[on, 1 - axis], nodes[on]))
+    s = np.concatenate([p[0] for p in parts])
+    n = np.concatenate([p[1] for p in parts])
+    order = np.argsort(s, kind="stable")
+    return s[order], n[order]

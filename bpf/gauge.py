@@ -1,0 +1,53 @@
+"""Velocity and pressure gauges of the fully periodic frame.
+
+A sliding bi-periodic frame fixes velocity only up to a constant and pressure only up to a
+constant. Following the paper (§4.2) the velocity is zero at the frame centre; the pressure has
+zero mean over the cell containing the centre (a three-entry row, so MUMPS sees no dense row).
+Output pressure fields are shifted to zero frame mean afterwards.
+"""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import scipy.sparse as sp
+from dolfinx import fem
+from dolfinx.fem.petsc import assemble_vector
+
+from .pointeval import PointEvaluator
+
+
+def gauge_blocks(
+    V: fem.FunctionSpace,
+    Q: fem.FunctionSpace,
+    q_mass: fem.Form,
+    evaluator: PointEvaluator,
+    point: np.ndarray,
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Rows [u_x(x_c), u_y(x_c), ∫_{K_c} p] as a velocity block and a pressure block (3 rows each)."""
+    comm: MPI.Comm = V.mesh.comm
+    point = np.asarray(point, dtype=float).reshape(1, 2)
+    rows = evaluator.rows(point)
+    nodes, values = rows.nodes[0], rows.values[0]
+    n_u = 2 * V.dofmap.index_map.size_global
+    vel = sp.csr_matrix(
+        (np.concatenate([values, values]),
+         (np.repeat([0, 1], len(nodes)), np.concatenate([2 * nodes, 2 * nodes + 1]))),
+        shape=(3, n_u),
+    )
+    payload = None
+    if rows.owner[0] == comm.rank:
+        cell = evaluator.locate(point)[0]
+        mass = assemble_vector(q_mass)
+        local = Q.dofmap.list[cell]
+        values_p = mass.array[local].copy()
+        mass.destroy()
+        imap = Q.dofmap.index_map
+        payload = (imap.local_to_global(local.astype(np.int32)), values_p)
+    else:
+        assemble_vector(q_mass).destroy()  # collective
+    dofs, values_p = comm.bcast(payload, root=int(rows.owner[0]))
+    n_p = Q.dofmap.index_map.size_global
+    pre = sp.csr_matrix((values_p, (np.full(len(dofs), 2), dofs)), shape=(3, n_p))
+    return vel, pre

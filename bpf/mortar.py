@@ -1,0 +1,132 @@
+"""Vertical sliding periodicity Γ3 ↔ Γ1 by the mortar method (eqs. 8, 19).
+
+The multiplier λᵛ is continuous piecewise linear on the facets of Γ3 and periodic in x. The
+integrals ⟨μᵛ, u(x, H) − u({x − Δ}*, 0)⟩ are computed on the common refinement of the top facets
+and of the bottom facets shifted by Δ, with a 3-point Gauss rule on each sub-interval: the
+integrands are cubic there (linear × quadratic trace), so the rule is exact for any shift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from dolfinx import fem
+
+from .blocks import gather_side
+from .frame import Frame
+
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(3)
+
+
+def quadratic_trace(xi: np.ndarray) -> np.ndarray:
+    """The 1D quadratic Lagrange basis (nodes 0, ½, 1) — the Q2 trace on a straight facet."""
+    return np.stack([2 * (xi - 0.5) * (xi - 1), 4 * xi * (1 - xi), 2 * xi * (xi - 0.5)], axis=-1)
+
+
+@dataclass(frozen=True)
+class SideNodes:
+    """Velocity nodes along Γ3 or Γ1, sorted by x: 2·nx + 1 nodes, vertices at even positions."""
+
+    x: np.ndarray
+    nodes: np.ndarray
+
+    @property
+    def vertices(self) -> np.ndarray:
+        return self.x[::2]
+
+    def facet_of(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Facet index and local coordinate ξ ∈ [0, 1] of points ``x`` on this side."""
+        v = self.vertices
+        i = np.clip(np.searchsorted(v, x, side="right") - 1, 0, len(v) - 2)
+        return i, (x - v[i]) / (v[i + 1] - v[i])
+
+
+def side_nodes(V: fem.FunctionSpace, y: float, h: float) -> SideNodes:
+    x, nodes = gather_side(V, 1, y, 1e-6 * h)
+    if len(x) % 2 != 1 or len(x) < 3:
+        raise RuntimeError(f"unexpected number of velocity nodes on the side y = {y}: {len(x)}")
+    return SideNodes(x, nodes)
+
+
+@dataclass(frozen=True)
+class Mortar:
+    """The sliding block at one shift: C (global CSR), the right-hand side ⟨μᵛ, f⟩ and moments.
+
+    ``weights[a] = ∫ μ_a dx`` and ``lever[a] = ∫ μ_a(x) (x − {x − Δ}*) dx`` turn the multiplier
+    coefficients into the boundary integrals of the bulk stress (eq. 24 and its companions).
+    """
+
+    matrix: sp.csr_matrix
+    rhs: np.ndarray
+    weights: np.ndarray
+    lever: np.ndarray
+    shift: float
+    n_intervals: int
+
+
+class SlidingMortar:
+    """Builds the mortar block for any shift; the side nodes are gathered once."""
+
+    def __init__(self, V: fem.FunctionSpace, frame: Frame, h: float):
+        self.frame = frame
+        self.top = side_nodes(V, frame.height, h)
+        self.bottom = side_nodes(V, 0.0, h)
+        self.n_cols = 2 * V.dofmap.index_map.size_global
+        self.n_multipliers = len(self.top.vertices) - 1  # periodic: vertex at x = L is x = 0
+        self._tol = 1e-12 * frame.length
+
+    @property
+    def size(self) -> int:
+        return 2 * self.n_multipliers
+
+    def refinement(self, shift: float) -> np.ndarray:
+        """Break points of the common refinement of the top and shifted bottom facets."""
+        L = self.frame.length
+        shifted = np.mod(self.bottom.vertices + shift, L)
+        points = np.unique(np.concatenate([self.top.vertices, shifted, [0.0, L]]))
+        points = points[np.concatenate([[True], np.diff(points) > self._tol])]
+        points[-1] = L  # the largest point is L up to the merge tolerance
+        return points
+
+    def assemble(self, shift: float) -> Mortar:
+        """The block rows ⟨μ_a e_c, u(x, H) − u({x − Δ}*, 0)⟩ = ⟨μ_a e_c, f⟩ (eq. 19)."""
+        L = self.frame.length
+        shift = float(np.mod(shift, L))
+        brk = self.refinement(shift)
+        a, b = brk[:-1], brk[1:]
+        half = 0.5 * (b - a)
+        xq = (0.5 * (a + b))[:, None] + half[:, None] * _GAUSS_X[None, :]  # (n, 3)
+        wq = half[:, None] * _GAUSS_W[None, :]
+        xq, wq = xq.ravel(), wq.ravel()
+
+        it, xi_t = self.top.facet_of(xq)
+        xb = np.mod(xq - shift, L)
+        ib, xi_b = self.bottom.facet_of(xb)
+        nm = self.n_multipliers
+        mu = np.stack([1 - xi_t, xi_t], axis=-1)  # (nq, 2)
+        mu_dofs = np.stack([it, (it + 1) % nm], axis=-1)
+        top_cols = self.top.nodes[2 * it[:, None] + np.arange(3)]  # (nq, 3)
+        bot_cols = self.bottom.nodes[2 * ib[:, None] + np.arange(3)]
+        phi_t, phi_b = quadratic_trace(xi_t), quadratic_trace(xi_b)
+
+        # entries (q, i, j): multiplier i, trace node j, for top (+) and bottom (−)
+        w_mu = wq[:, None] * mu
+        rows_node = np.broadcast_to(mu_dofs[:, :, None], (len(xq), 2, 6))
+        cols_node = np.concatenate(
+            [np.broadcast_to(top_cols[:, None, :], (len(xq), 2, 3)),
+             np.broadcast_to(bot_cols[:, None, :], (len(xq), 2, 3))], axis=2)
+        vals = np.concatenate([w_mu[:, :, None] * phi_t[:, None, :],
+                               -w_mu[:, :, None] * phi_b[:, None, :]], axis=2)
+        rows = (2 * rows_node[..., None] + np.arange(2)).ravel()
+        cols = (2 * cols_node[..., None] + np.arange(2)).ravel()
+        vals = np.broadcast_to(vals[..., None], vals.shape + (2,)).ravel()
+        matrix = sp.csr_matrix((vals, (rows, cols)), shape=(2 * nm, self.n_cols))
+        matrix.sum_duplicates()
+
+        weights = np.bincount(mu_dofs.ravel(), w_mu.ravel(), minlength=nm)
+        lever_x = xq - xb
+        lever = np.bincount(mu_dofs.ravel(), (w_mu * lever_x[:, None]).ravel(), minlength=nm)
+        rhs = (weights[:, None] * self.frame.jump[None, :]).ravel()
+        return Mortar(matrix, rhs, weights, lever, shift, len(a))

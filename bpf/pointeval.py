@@ -1,0 +1,105 @@
+"""Point evaluation of the Q2 velocity basis at arbitrary points, MPI-safe and vectorised.
+
+Used by the rigid-ring collocation rows (eq. 20) and by the velocity gauge. Every rank receives the
+same rows: each point is evaluated by exactly one rank (the lowest that owns a cell containing it),
+so a point on a partition boundary yields one row, not two.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mpi4py import MPI
+
+import basix
+import numpy as np
+from dolfinx import fem, geometry
+
+
+@dataclass(frozen=True)
+class PointRows:
+    """Rows of the scalar Q2 basis at ``n`` points: u(x_k) = Σ_j values[k, j] · u[nodes[k, j]].
+
+    ``nodes`` are global (blocked) node indices of the velocity space, ``cells_owner`` the rank that
+    evaluated each point.
+    """
+
+    nodes: np.ndarray
+    values: np.ndarray
+    owner: np.ndarray
+
+
+class PointEvaluator:
+    """Locates points in the owned cells of a mesh and tabulates the velocity basis there."""
+
+    def __init__(self, V: fem.FunctionSpace):
+        mesh = V.mesh
+        self.comm: MPI.Comm = mesh.comm
+        tdim = mesh.topology.dim
+        n_owned = mesh.topology.index_map(tdim).size_local
+        self._mesh = mesh
+        self._tree = geometry.bb_tree(mesh, tdim, np.arange(n_owned, dtype=np.int32))
+        self._element = V.element.basix_element
+        cmap = mesh.geometry.cmap
+        self._cmap_element = basix.create_element(
+            basix.ElementFamily.P, mesh.basix_cell(), cmap.degree, basix.LagrangeVariant(cmap.variant)
+        )
+        self._x = mesh.geometry.x[:, : mesh.geometry.dim]
+        self._geom_dofs = mesh.geometry.dofmap
+        imap = V.dofmap.index_map
+        local_to_global = imap.local_to_global(
+            np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
+        )
+        self._cell_nodes = local_to_global[V.dofmap.list]
+
+    def locate(self, points: np.ndarray) -> np.ndarray:
+        """Local index of an owned cell containing each point, −1 where none on this rank."""
+        pts = np.zeros((len(points), 3))
+        pts[:, : points.shape[1]] = points
+        candidates = geometry.compute_collisions_points(self._tree, pts)
+        colliding = geometry.compute_colliding_cells(self._mesh, candidates, pts)
+        offsets = colliding.offsets
+        found = offsets[1:] > offsets[:-1]
+        cells = np.full(len(points), -1, dtype=np.int32)
+        cells[found] = colliding.array[offsets[:-1][found]]
+        return cells
+
+    def pull_back(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Reference coordinates of ``points`` in ``cells`` (vectorised Newton on the cell map)."""
+        X = np.full((len(points), 2), 0.5)
+        if len(points) == 0:
+            return X
+        nodes = self._x[self._geom_dofs[cells]]  # (n, ncoord, gdim)
+        for _ in range(20):
+            tab = self._cmap_element.tabulate(1, X)  # (3, n, ncoord, 1)
+            x = np.einsum("pi,pij->pj", tab[0, :, :, 0], nodes)
+            J = np.einsum("dpi,pij->pjd", tab[1:, :, :, 0], nodes)
+            dX = np.linalg.solve(J, (points - x)[:, :, None])[:, :, 0]
+            X += dX
+            if np.max(np.abs(dX), initial=0.0) < 1e-14:
+                break
+        return X
+
+    def rows(self, points: np.ndarray) -> PointRows:
+        """Basis rows at ``points`` (the same array on every rank), replicated on every rank."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        comm = self.comm
+        cells = self.locate(points)
+        claim = np.where(cells >= 0, comm.rank, comm.size).astype(np.int32)
+        owner = np.empty_like(claim)
+        comm.Allreduce(claim, owner, op=MPI.MIN)
+        if np.any(owner == comm.size):
+            bad = points[owner == comm.size]
+            raise ValueError(f"points outside the mesh: {bad[:5].tolist()}")
+        mine = np.flatnonzero(owner == comm.rank)
+        X = self.pull_back(points[mine], cells[mine])
+        ndofs = self._cell_nodes.shape[1]
+        values = self._element.tabulate(0, X)[0, :, :, 0] if len(mine) else np.zeros((0, ndofs))
+        nodes = self._cell_nodes[cells[mine]]
+        gathered = comm.allgather((mine, nodes, values))
+        all_nodes = np.empty((len(points), ndofs), dtype=np.int64)
+        all_values = np.empty((len(points), ndofs))
+        for idx, n, v in gathered:
+            all_nodes[idx] = n
+            all_values[idx] = v
+        return PointRows(all_nodes, all_values, owner)

@@ -1,0 +1,72 @@
+"""Bulk stress of the suspension from the Lagrange multipliers (eq. 24 and Hwang et al. 2004a).
+
+Testing the discrete momentum equation (eq. 15) with the linear fields v = x_i e_j — which lie in
+the Q2 space — gives exactly
+
+    ∫_Ω σʰ_ij dA = − Σ_r λ_r · (C_r v),
+
+the sum running over every constraint row r with its multiplier λ_r. Each row pairs a point with
+its periodic image, so only the lever arm x_a − x_b enters: (−L, 0) for the horizontal collocation,
+(x − {x − Δ}*, H) for the sliding mortar. A rigid ring adds the stresslet of its collocation forces,
+Σ_k λ_k ⊗ x_k, where x_k is the physical (unwrapped) point; inside the frame the same force acts at
+the wrapped point, so only the wrap offsets survive. For the shear component this reduces to eq. 24,
+⟨σ_12⟩ = −(1/L) ∫_0^L λᵛ_x dx, plus the force carried across Γ3 by particles that straddle it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .frame import Frame
+from .mortar import Mortar
+
+
+@dataclass(frozen=True)
+class BulkStress:
+    """Frame-averaged stress tensor ⟨σ⟩ (2×2); ``tensor[i, j]`` = ⟨σ_ij⟩ from ∫ x_i t_j."""
+
+    tensor: np.ndarray
+
+    @property
+    def sigma_xy(self) -> float:
+        """⟨σ_xy⟩ as in eq. 24: the x-force per unit length transmitted across Γ3."""
+        return float(self.tensor[1, 0])
+
+    @property
+    def sigma_yx(self) -> float:
+        """The other off-diagonal entry; equal to ``sigma_xy`` up to round-off (discrete identity)."""
+        return float(self.tensor[0, 1])
+
+    @property
+    def n1(self) -> float:
+        """First normal stress difference N1 = ⟨σ_xx⟩ − ⟨σ_yy⟩ (independent of the pressure gauge)."""
+        return float(self.tensor[0, 0] - self.tensor[1, 1])
+
+
+def bulk_stress(
+    frame: Frame,
+    lam_h: np.ndarray,
+    lam_v: np.ndarray,
+    mortar: Mortar,
+    lam_gauge: np.ndarray,
+    gauge_point: np.ndarray,
+    lam_ring: np.ndarray | None = None,
+    ring_offsets: np.ndarray | None = None,
+) -> BulkStress:
+    """⟨σ⟩ from the horizontal, mortar, gauge and ring multipliers (all arrays global).
+
+    ``lam_h`` (2n), ``lam_v`` (2m) and ``lam_ring`` (2M) are interleaved (x, y) per row;
+    ``ring_offsets`` (M, 2) are the physical minus the wrapped collocation points.
+    """
+    L, H = frame.length, frame.height
+    S = np.zeros((2, 2))
+    S[0, :] += L * lam_h.reshape(-1, 2).sum(axis=0)
+    lv = lam_v.reshape(-1, 2)
+    S[0, :] -= mortar.lever @ lv
+    S[1, :] -= H * (mortar.weights @ lv)
+    S -= np.outer(np.asarray(gauge_point, dtype=float), lam_gauge[:2])
+    if lam_ring is not None and len(lam_ring):
+        S += ring_offsets.T @ lam_ring.reshape(-1, 2)
+    return BulkStress(S / frame.area)

@@ -1,0 +1,123 @@
+"""The saddle-point system as a PETSc MatNest of dolfinx and hand-assembled blocks, solved by MUMPS.
+
+Fields (rows and columns, in this order): velocity u, pressure p, horizontal-periodicity
+multipliers λʰ, sliding-mortar multipliers λᵛ, gauge multipliers, and — with particles — ring
+multipliers λᵖ and rigid-body unknowns (U, ω). The matrix is symmetric:
+
+    [ A    Bᵀ   Cʰᵀ  Cᵛᵀ  G_uᵀ  Cᵖᵀ   0  ]
+    [ B    0    0    0    G_pᵀ  0     0  ]
+    [ Cʰ   0                             ]
+    [ Cᵛ   0             0               ]
+    [ G_u  G_p                           ]
+    [ Cᵖ                           −R    ]
+    [ 0                       −Rᵀ   0    ]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from mpi4py import MPI
+
+import numpy as np
+from petsc4py import PETSc
+
+
+class SolverError(RuntimeError):
+    """The linear solve failed (MUMPS error, singular system or non-finite solution)."""
+
+
+@dataclass
+class Field:
+    name: str
+    local: int
+    size: int
+
+
+@dataclass
+class NestSystem:
+    """Blocks of a symmetric saddle-point matrix keyed by field names."""
+
+    comm: MPI.Comm
+    fields: list[Field]
+    blocks: dict[tuple[str, str], PETSc.Mat] = field(default_factory=dict)
+
+    def index(self, name: str) -> int:
+        return [f.name for f in self.fields].index(name)
+
+    def set(self, row: str, col: str, mat: PETSc.Mat) -> None:
+        self.blocks[(row, col)] = mat
+
+    def nest(self) -> PETSc.Mat:
+        names = [f.name for f in self.fields]
+        grid = [[self.blocks.get((r, c)) for c in names] for r in names]
+        mat = PETSc.Mat().createNest(grid, comm=self.comm)
+        mat.assemble()
+        return mat
+
+
+@dataclass
+class MumpsOptions:
+    """MUMPS settings: null-pivot detection is on so a singular system is an error, not NaNs."""
+
+    ordering: int | None = None  # ICNTL(7); None lets MUMPS choose
+    memory_relaxation: int = 50  # ICNTL(14), percent
+    symmetric: bool = False  # LDLᵀ instead of LU
+
+
+def solve_nest(
+    nest: PETSc.Mat, rhs: dict[str, np.ndarray], fields: list[Field], options: MumpsOptions
+) -> dict[str, np.ndarray]:
+    """Solve ``nest · x = rhs`` with MUMPS; ``rhs`` maps field names to owned entries.
+
+    The nest is converted to AIJ (in place). Returns each field's owned entries of the solution.
+    """
+    comm = nest.getComm().tompi4py()
+    is_rows, _ = nest.getNestISs()
+    nest.convert("aij")
+    A = nest
+    x, b = A.createVecs()
+    start = b.getOwnershipRange()[0]
+    b.set(0.0)
+    for f, iset in zip(fields, is_rows):
+        if f.name in rhs:
+            b.array[iset.getIndices() - start] = rhs[f.name]
+    ksp = PETSc.KSP().create(comm)
+    try:
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        pc.setType("cholesky" if options.symmetric else "lu")
+        pc.setFactorSolverType("mumps")
+        pc.setFactorSetUpSolverType()
+        F = pc.getFactorMatrix()
+        F.setMumpsIcntl(24, 1)  # null pivot detection
+        F.setMumpsIcntl(14, options.memory_relaxation)
+        if options.ordering is not None:
+            F.setMumpsIcntl(7, options.ordering)
+        try:
+            ksp.setUp()
+            ksp.solve(b, x)
+        except PETSc.Error as err:
+            raise SolverError(f"MUMPS failed: {err}") from err
+        info1, null_pivots = F.getMumpsInfog(1), F.getMumpsInfog(28)
+        if info1 < 0:
+            raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {F.getMumpsInfog(2)}")
+        if null_pivots > 0:
+            raise SolverError(
+                f"the system is singular: MUMPS found {null_pivots} null pivot(s); "
+                "check the gauges and that no constraint is imposed twice"
+            )
+        if ksp.getConvergedReason() < 0:
+            raise SolverError(f"the solve failed: KSP reason {ksp.getConvergedReason()}")
+        out = {f.name: x.array[iset.getIndices() - start].copy() for f, iset in zip(fields, is_rows)}
+        finite = comm.allreduce(all(np.all(np.isfinite(v)) for v in out.values()), op=MPI.LAND)
+        if not finite:
+            raise SolverError("the solution has non-finite values")
+        return out
+    finally:
+        ksp.destroy()
+        x.destroy()
+        b.destroy()
+        for iset in is_rows:
+            iset.destroy()
