@@ -137,22 +137,24 @@ class FrameProblem:
         p = fem.Function(self.Q, name="pressure")
         p.x.array[: self.layout_p[0]] = x["p"]
         p.x.scatter_forward()
-        self._zero_mean(p)
+        p_mean = self._zero_mean(p)
         multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p")}
         lam_ring = multipliers.get("c")
         offsets = rings.offsets if rings is not None and rings.num_points else None
         stress = bulk_stress(self.frame, multipliers["h"], multipliers["v"], mortar,
-                             multipliers["g"], self.gauge_point, lam_ring, offsets)
+                             multipliers["g"], self.gauge_point, lam_ring, offsets,
+                             pressure_shift=p_mean)
         rigid = multipliers.get("r", np.zeros(0)).reshape(-1, 3)
         return Solution(float(np.mod(shift, self.frame.length)), u, p, multipliers, rigid, stress, mortar)
 
-    def _zero_mean(self, p: fem.Function) -> None:
+    def _zero_mean(self, p: fem.Function) -> float:
         """Shift the pressure to zero frame mean (the solve fixes it on one cell only)."""
         total = self.comm.allreduce(fem.assemble_scalar(fem.form(p * ufl.dx)), op=MPI.SUM)
         mean = total / self.frame.area
         const = fem.Function(self.Q)
         const.interpolate(lambda x: np.full(x.shape[1], mean))
         p.x.array[:] -= const.x.array
+        return mean
 
     def dissipation(self, u: fem.Function) -> float:
         """∫_Ω 2η D(u):D(u) dA (the energy identity's right-hand side)."""

@@ -1,0 +1,208 @@
+"""Case files (TOML): the schema, defaults and validation with clear messages.
+
+A case names the frame, the mesh, the time stepping and optionally particles; everything else has
+a default. ``resolved`` returns the case with every default filled in, which a run writes to its
+output folder so that the run can be reproduced from it alone.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+
+class CaseError(ValueError):
+    """A case file is invalid; the message names every problem found."""
+
+
+#: section → key → (type, default or REQUIRED, description)
+REQUIRED = object()
+SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
+    "frame": {
+        "length": (float, REQUIRED, "frame length L (x, flow direction)"),
+        "height": (float, REQUIRED, "frame height H (y, gradient direction)"),
+        "shear_rate": (float, REQUIRED, "shear rate γ̇"),
+        "viscosity": (float, REQUIRED, "fluid viscosity η"),
+    },
+    "mesh": {
+        "nx": (int, REQUIRED, "elements along x"),
+        "ny": (int, REQUIRED, "elements along y"),
+    },
+    "time": {
+        "dt": (float, REQUIRED, "time step"),
+        "t_end": (float, REQUIRED, "final time; K = round(t_end/dt) steps, rows k = 0..K"),
+    },
+    "solver": {
+        "symmetric": (bool, False, "MUMPS LDLᵀ (true) or LU (false)"),
+        "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd"),
+    },
+    "collocation": {
+        "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),
+    },
+    "output": {
+        "fields_every": (int, 0, "write velocity/pressure/shear-rate fields every N steps (0: never)"),
+        "progress_every": (float, 10.0, "seconds between progress lines when not on a terminal"),
+    },
+}
+PARTICLE_SCHEMA: dict[str, tuple[type | tuple[type, ...], Any, str]] = {
+    "center": (list, REQUIRED, "[x, y] initial centre"),
+    "semi_axes": (list, REQUIRED, "[major, minor] semi-axes (equal for a disk)"),
+    "theta": (float, 0.0, "orientation Θ, radians, clockwise from +y (paper convention)"),
+}
+ORDERINGS = {"auto": None, "amd": 0, "amf": 2, "scotch": 3, "pord": 4, "metis": 5, "qamd": 6}
+
+
+def _suggest(key: str, options) -> str:
+    close = difflib.get_close_matches(key, list(options), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _check_value(where: str, value: Any, kind, errors: list[str]) -> Any:
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            errors.append(f"{where} must be a number, got {value!r}")
+            return value
+        if not math.isfinite(value):
+            errors.append(f"{where} must be finite, got {value!r}")
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            errors.append(f"{where} must be an integer, got {value!r}")
+        return value
+    if not isinstance(value, kind):
+        errors.append(f"{where} must be a {kind.__name__}, got {value!r}")
+    return value
+
+
+def _vector(where: str, value: Any, errors: list[str]) -> list[float]:
+    if (not isinstance(value, list) or len(value) != 2
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
+        errors.append(f"{where} must be a list of two numbers, got {value!r}")
+        return value
+    return [float(v) for v in value]
+
+
+def validate(raw: dict[str, Any]) -> dict[str, Any]:
+    """Check a parsed case and fill defaults; raises CaseError listing every problem."""
+    errors: list[str] = []
+    case: dict[str, Any] = {}
+    allowed = set(SCHEMA) | {"particle"}
+    for section in raw:
+        if section not in allowed:
+            errors.append(f"unknown section [{section}]{_suggest(section, allowed)}; allowed: "
+                          + ", ".join(sorted(allowed)))
+    for section, keys in SCHEMA.items():
+        given = raw.get(section, {})
+        if not isinstance(given, dict):
+            errors.append(f"[{section}] must be a table")
+            given = {}
+        out = {}
+        for key in given:
+            if key not in keys:
+                errors.append(f"unknown key {section}.{key}{_suggest(key, keys)}; allowed: "
+                              + ", ".join(keys))
+        for key, (kind, default, _) in keys.items():
+            if key in given:
+                out[key] = _check_value(f"{section}.{key}", given[key], kind, errors)
+            elif default is REQUIRED:
+                errors.append(f"missing {section}.{key} ({keys[key][2]})")
+            else:
+                out[key] = copy.deepcopy(default)
+        case[section] = out
+
+    def positive(section: str, key: str) -> None:
+        v = case[section].get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and not v > 0:
+            errors.append(f"{section}.{key} must be positive, got {v!r}")
+
+    for section, key in (("frame", "length"), ("frame", "height"), ("frame", "viscosity"),
+                         ("time", "dt"), ("collocation", "spacing")):
+        positive(section, key)
+    for key in ("nx", "ny"):
+        v = case["mesh"].get(key)
+        if isinstance(v, int) and v < 2:
+            errors.append(f"mesh.{key} must be at least 2, got {v}")
+    t_end = case["time"].get("t_end")
+    if isinstance(t_end, float) and t_end < 0:
+        errors.append(f"time.t_end must be non-negative, got {t_end!r}")
+    if case["output"].get("fields_every", 0) < 0:
+        errors.append("output.fields_every must be >= 0")
+    ordering = case["solver"].get("ordering")
+    if isinstance(ordering, str) and ordering not in ORDERINGS:
+        errors.append(f"solver.ordering must be one of {', '.join(ORDERINGS)}, got {ordering!r}"
+                      + _suggest(ordering, ORDERINGS))
+
+    particles = raw.get("particle", [])
+    if not isinstance(particles, list):
+        errors.append("particles are given as [[particle]] tables")
+        particles = []
+    case["particle"] = []
+    for i, given in enumerate(particles):
+        where = f"particle[{i}]"
+        out = {}
+        for key in given:
+            if key not in PARTICLE_SCHEMA:
+                errors.append(f"unknown key {where}.{key}{_suggest(key, PARTICLE_SCHEMA)}; allowed: "
+                              + ", ".join(PARTICLE_SCHEMA))
+        for key, (kind, default, desc) in PARTICLE_SCHEMA.items():
+            if key not in given:
+                if default is REQUIRED:
+                    errors.append(f"missing {where}.{key} ({desc})")
+                else:
+                    out[key] = default
+            elif kind is list:
+                out[key] = _vector(f"{where}.{key}", given[key], errors)
+            else:
+                out[key] = _check_value(f"{where}.{key}", given[key], kind, errors)
+        axes = out.get("semi_axes")
+        if isinstance(axes, list) and len(axes) == 2 and all(isinstance(v, float) for v in axes):
+            if not (axes[0] > 0 and axes[1] > 0):
+                errors.append(f"{where}.semi_axes must be positive, got {axes}")
+            elif axes[1] > axes[0]:
+                errors.append(f"{where}.semi_axes must be [major, minor] with major >= minor, got {axes}")
+        case["particle"].append(out)
+    if errors:
+        raise CaseError("invalid case:\n  - " + "\n  - ".join(errors))
+    return case
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """Read and validate a case file."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CaseError(f"case file not found: {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(f"{path} is not valid TOML: {err}") from None
+    return validate(raw)
+
+
+def dumps(case: dict[str, Any]) -> str:
+    """The case as TOML text (every key written; no external TOML writer needed)."""
+
+    def fmt(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, float):
+            return repr(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        return str(v)
+
+    lines = []
+    for section in SCHEMA:
+        lines.append(f"[{section}]")
+        lines += [f"{k} = {fmt(v)}" for k, v in case[section].items()]
+        lines.append("")
+    for p in case.get("particle", []):
+        lines.append("[[particle]]")
+        lines += [f"{k} = {fmt(v)}" for k, v in p.items()]
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,120 @@
+"""Outputs of a run: CSV series flushed as they grow, ParaView fields, progress reporting."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from pathlib import Path
+from typing import IO, Sequence
+
+from mpi4py import MPI
+
+import numpy as np
+import ufl
+from dolfinx import fem, io
+
+from .forms import strain_rate
+
+
+class CsvSeries:
+    """A CSV file written by rank 0, one flushed row at a time (a crash keeps what was written)."""
+
+    def __init__(self, path: Path, header: Sequence[str], comm: MPI.Comm):
+        self.comm, self.header = comm, list(header)
+        self._file: IO[str] | None = None
+        if comm.rank == 0:
+            self._file = open(path, "w", newline="")
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(self.header)
+            self._file.flush()
+
+    def write(self, rows: Sequence[Sequence[object]]) -> None:
+        if self._file is None:
+            return
+        for row in rows:
+            self._writer.writerow([_fmt(v) for v in row])
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return str(v)
+
+
+class FieldWriter:
+    """Velocity (Q2) and pressure / shear rate √(2D:D) (DG1) for ParaView, as VTX (.bp) folders.
+
+    VTX cannot write the DPC pressure directly, so pressure and shear rate are interpolated into
+    discontinuous Q1 first.
+    """
+
+    def __init__(self, folder: Path, V: fem.FunctionSpace, Q: fem.FunctionSpace):
+        mesh = V.mesh
+        W = fem.functionspace(mesh, ("DG", 1))
+        self.u_out = fem.Function(V, name="velocity")
+        self.p_out = fem.Function(W, name="pressure")
+        self.rate = fem.Function(W, name="shear_rate")
+        self._p = fem.Function(Q)
+        D = strain_rate(self.u_out)
+        points = W.element.interpolation_points()
+        self._rate_expr = fem.Expression(ufl.sqrt(2 * ufl.inner(D, D)), points)
+        self._p_expr = fem.Expression(self._p, points)
+        comm = mesh.comm
+        self._wu = io.VTXWriter(comm, str(folder / "velocity.bp"), [self.u_out], engine="BP4")
+        self._wp = io.VTXWriter(comm, str(folder / "pressure_shear_rate.bp"), [self.p_out, self.rate], engine="BP4")
+
+    def write(self, t: float, u: fem.Function, p: fem.Function) -> None:
+        self.u_out.x.array[:] = u.x.array
+        self._p.x.array[:] = p.x.array
+        self.p_out.interpolate(self._p_expr)
+        self.rate.interpolate(self._rate_expr)
+        self._wu.write(t)
+        self._wp.write(t)
+
+    def close(self) -> None:
+        self._wu.close()
+        self._wp.close()
+
+
+class Progress:
+    """A bar with step, t and ETA on a terminal; plain periodic lines otherwise (rank 0 only)."""
+
+    def __init__(self, total: int, comm: MPI.Comm, every: float = 10.0, stream: IO[str] = sys.stderr):
+        self.total, self.every, self.stream = total, every, stream
+        self.active = comm.rank == 0
+        self.tty = self.active and stream.isatty()
+        self.start = self.last = time.monotonic()
+
+    def update(self, step: int, t: float, extra: str = "") -> None:
+        if not self.active:
+            return
+        now = time.monotonic()
+        done = step / self.total if self.total else 1.0
+        eta = (now - self.start) / done * (1 - done) if done > 0 else float("nan")
+        text = f"step {step}/{self.total}  t = {t:.4g}  ETA {_duration(eta)}  {extra}"
+        if self.tty:
+            width = 24
+            bar = "#" * int(round(width * done)) + "-" * (width - int(round(width * done)))
+            self.stream.write(f"\r[{bar}] {text}\033[K")
+            if step == self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+        elif now - self.last >= self.every or step == self.total or step == 0:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+            self.last = now
+
+
+def _duration(seconds: float) -> str:
+    if not np.isfinite(seconds):
+        return "--"
+    m, s = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"

@@ -1,0 +1,50 @@
+"""A manufactured Stokes solution compatible with the sliding bi-periodic frame at any shift.
+
+Lees–Edwards periodicity at shift Δ is periodicity on the lattice spanned by (L, 0) and (Δ, H)
+once the mean shear γ̇ (y − H/2) e_x is removed. Plane waves with wave vectors in the reciprocal
+lattice are therefore admissible: a stream function ψ gives a divergence-free velocity, a second
+wave a pressure, and b = −∇·σ the body force that makes them an exact Stokes solution.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ufl
+
+from .frame import Frame
+
+
+def reciprocal(frame: Frame, shift: float, m: int, n: int) -> tuple[float, float]:
+    """Wave vector k with k·(L, 0) = 2πm and k·(Δ, H) = 2πn."""
+    kx = 2 * np.pi * m / frame.length
+    return kx, (2 * np.pi * n - kx * shift) / frame.height
+
+
+class Manufactured:
+    """Exact velocity, pressure and body force as UFL expressions of the spatial coordinate."""
+
+    def __init__(self, frame: Frame, shift: float, amplitude: float = 0.3):
+        self.frame, self.shift, self.amplitude = frame, shift, amplitude
+        self.k_psi = reciprocal(frame, shift, 1, 1)
+        self.k_p = reciprocal(frame, shift, 2, -1)
+
+    def velocity(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
+        f = self.frame
+        kx, ky = self.k_psi
+        c = f.center
+        A = self.amplitude
+        phase = kx * x[0] + ky * x[1]
+        wave = ufl.as_vector((A * ky * ufl.cos(phase), -A * kx * ufl.cos(phase)))  # ∇⊥(A sin k·x)
+        shear = ufl.as_vector((f.shear_rate * (x[1] - 0.5 * f.height), 0.0))
+        w0 = np.array([A * ky, -A * kx]) * np.cos(kx * c[0] + ky * c[1])
+        return shear + wave - ufl.as_vector(tuple(w0))
+
+    def pressure(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
+        kx, ky = self.k_p
+        return 0.7 * ufl.cos(kx * x[0] + ky * x[1] + 0.3)
+
+    def body_force(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
+        eta = self.frame.viscosity
+        u, p = self.velocity(x), self.pressure(x)
+        sigma = 2 * eta * ufl.sym(ufl.grad(u)) - p * ufl.Identity(2)
+        return -ufl.div(sigma)

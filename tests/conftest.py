@@ -1,0 +1,28 @@
+"""Shared helpers. Every physics test here also runs on two ranks (tests/test_mpi.py)."""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+
+COMM = MPI.COMM_WORLD
+
+
+def l2_norm(expr, mesh, degree: int = 10) -> float:
+    """‖expr‖_L2(Ω), summed over ranks."""
+    dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": degree})
+    local = fem.assemble_scalar(fem.form(ufl.inner(expr, expr) * dx))
+    return float(np.sqrt(COMM.allreduce(local, op=MPI.SUM)))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``serial_only`` are skipped when pytest itself runs under mpirun."""
+    if COMM.size > 1:
+        skip = pytest.mark.skip(reason="serial-only test")
+        for item in items:
+            if "serial_only" in item.keywords:
+                item.add_marker(skip)

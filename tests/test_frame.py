@@ -1,0 +1,135 @@
+"""The empty sliding bi-periodic frame: exact shear, manufactured convergence, the mortar block."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.integrate
+from conftest import COMM, l2_norm
+from dolfinx import fem
+from petsc4py import PETSc
+
+from bpf.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
+from bpf.manufactured import Manufactured
+from bpf.mortar import quadratic_trace
+from bpf.problem import FrameProblem
+from bpf.system import SolverError
+
+FRAME = Frame(length=2.0, height=1.3, shear_rate=0.7, viscosity=1.9)
+
+
+@pytest.fixture(scope="module")
+def problem() -> FrameProblem:
+    return FrameProblem(COMM, FRAME, 7, 5)  # element width 2/7: top and bottom nodes rarely match
+
+
+def test_mesh_and_elements(problem):
+    """gmsh gives nx·ny quadrilaterals with tagged sides; the pressure is P1-disc (3 dofs/cell)."""
+    mesh = problem.mesh
+    cells = COMM.allreduce(mesh.topology.index_map(2).size_local)
+    assert cells == 7 * 5
+    tags = problem.facet_tags
+    counts = {tag: COMM.allreduce(int(np.sum(tags.values == tag))) for tag in (BOTTOM, RIGHT, TOP, LEFT)}
+    # facets on a partition boundary are tagged on both ranks; count owned ones only
+    n_owned = mesh.topology.index_map(1).size_local
+    owned = {tag: COMM.allreduce(int(np.sum((tags.values == tag) & (tags.indices < n_owned))))
+             for tag in (BOTTOM, RIGHT, TOP, LEFT)}
+    assert owned == {BOTTOM: 7, RIGHT: 5, TOP: 7, LEFT: 5}, counts
+    assert problem.Q.dofmap.index_map.size_global == 3 * 35
+    assert problem.V.dofmap.index_map.size_global == (2 * 7 + 1) * (2 * 5 + 1)
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.37, 1.234, 2.0 * 3 / 7, 1.999999])
+def test_empty_frame_is_exact_simple_shear(problem, shift):
+    """u = γ̇ (y − H/2) e_x, ⟨σ_xy⟩ = ηγ̇ and N1 = 0 to round-off, at matching and sliding shifts."""
+    s = problem.solve(shift)
+    x = problem.V.tabulate_dof_coordinates()
+    exact = np.column_stack([FRAME.shear_rate * (x[:, 1] - FRAME.height / 2), np.zeros(len(x))]).ravel()
+    err = COMM.allreduce(np.max(np.abs(s.u.x.array - exact)), op=__import__("mpi4py").MPI.MAX)
+    assert err < 1e-10
+    tau = FRAME.viscosity * FRAME.shear_rate
+    assert abs(s.stress.sigma_xy / tau - 1) < 1e-10
+    assert abs(s.stress.sigma_yx / tau - 1) < 1e-10
+    assert abs(s.stress.n1 / tau) < 1e-10
+    assert abs(s.stress.tensor[0, 0] / tau) < 1e-9 and abs(s.stress.tensor[1, 1] / tau) < 1e-9
+    assert l2_norm(s.p, problem.mesh) < 1e-9 * tau
+    # energy identity ⟨σ_xy⟩ γ̇ L H = ∫ 2η D:D
+    assert problem.dissipation(s.u) == pytest.approx(s.stress.sigma_xy * FRAME.shear_rate * FRAME.area, rel=1e-10)
+
+
+def test_stress_scales_with_viscosity_and_rate():
+    """Linearity: ⟨σ_xy⟩ is ηγ̇ for another η, γ̇ and a frame with nx ≠ ny, L < H."""
+    frame = Frame(length=0.8, height=1.1, shear_rate=-2.5, viscosity=0.3)
+    s = FrameProblem(COMM, frame, 4, 6).solve(frame.shift(0.77))
+    assert s.stress.sigma_xy == pytest.approx(-0.75, rel=1e-10)
+
+
+def test_manufactured_solution_converges_at_optimal_orders():
+    """A sheared-lattice-periodic Stokes solution: ‖u − u_h‖ = O(h³), ‖p − p_h‖ = O(h²)."""
+    frame = Frame(length=1.5, height=1.0, shear_rate=0.8, viscosity=1.7)
+    shift = 0.413  # not a multiple of any element width used below
+    mms = Manufactured(frame, shift)
+    errors = []
+    for n in (6, 12, 24):
+        pb = FrameProblem(COMM, frame, int(1.5 * n), n, body_force=mms.body_force)
+        s = pb.solve(shift)
+        import ufl
+
+        x = ufl.SpatialCoordinate(pb.mesh)
+        errors.append((l2_norm(s.u - mms.velocity(x), pb.mesh), l2_norm(s.p - mms.pressure(x), pb.mesh)))
+    e = np.array(errors)
+    orders = np.log2(e[:-1] / e[1:])
+    assert np.all((orders[:, 0] > 2.8) & (orders[:, 0] < 3.4)), orders
+    assert np.all((orders[:, 1] > 1.8) & (orders[:, 1] < 2.3)), orders
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.1234567, 1.0, 1.77])
+def test_mortar_rows_are_exact_integrals(problem, shift):
+    """Rows of the sliding block equal independently integrated ⟨μ_a, u(x,H) − u({x−Δ}*,0)⟩.
+
+    The trace of a random Q2 field is integrated against three multiplier hats by adaptive
+    quadrature with every break point supplied; the block must agree to round-off.
+    """
+    sl = problem.sliding
+    m = sl.assemble(shift)
+    rng = np.random.default_rng(7)
+    u = rng.standard_normal(m.matrix.shape[1])
+    Cu = m.matrix @ u
+    L = FRAME.length
+    top, bot = sl.top, sl.bottom
+    vt = top.vertices
+
+    def trace(side, comp, x):
+        i, xi = side.facet_of(np.atleast_1d(x))
+        nodes = side.nodes[2 * i[:, None] + np.arange(3)]
+        return np.sum(quadratic_trace(xi) * u[2 * nodes + comp], axis=1)
+
+    def hat(a, x):
+        left = vt[a - 1] if a > 0 else vt[-2] - L  # periodic: vertex x = L is vertex x = 0
+        right = vt[a + 1]
+        xx = np.where((a == 0) & (x > vt[-2]), x - L, x)
+        return np.clip(np.minimum((xx - left) / (vt[a] - left), (right - xx) / (right - vt[a])), 0, 1)
+
+    breaks = np.sort(np.concatenate([vt, np.mod(bot.vertices + shift, L)]))
+    for a in (0, 2, len(vt) - 2):
+        for c in (0, 1):
+            f = lambda x: hat(a, x) * (trace(top, c, x)[0] - trace(bot, c, np.mod(x - shift, L))[0])
+            ref = scipy.integrate.quad(f, 0, L, points=breaks[1:-1], limit=500, epsabs=1e-14, epsrel=1e-13)[0]
+            assert Cu[2 * a + c] == pytest.approx(ref, abs=1e-12)
+    assert np.sum(m.weights) == pytest.approx(L, rel=1e-14)
+    assert np.sum(m.lever) == pytest.approx(0.0, abs=1e-12)  # ∫ (x − {x − Δ}*) dx = ΔL − LΔ
+
+
+def test_missing_pressure_gauge_is_a_clear_error(problem):
+    """Without the pressure gauge the matrix is singular: MUMPS reports it, no NaNs come back."""
+    zero = problem.Gp.duplicate()
+    zero.zeroEntries()
+    zero_t = problem.GpT.duplicate()
+    zero_t.zeroEntries()
+    saved = problem.Gp, problem.GpT
+    problem.Gp, problem.GpT = zero, zero_t
+    try:
+        with pytest.raises(SolverError, match="singular|MUMPS"):
+            problem.solve(0.37)
+    finally:
+        problem.Gp, problem.GpT = saved
