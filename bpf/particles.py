@@ -153,19 +153,22 @@ def arclength_angles(major: float, minor: float, count: int) -> np.ndarray:
 
 
 def collocation_count(ellipse: Ellipse, h: float, spacing: float = 1.0) -> int:
-    """Number of collocation points M = max(8, ⌈P / (spacing · h)⌉) on a particle boundary.
+    """Number of collocation points M on a particle boundary: ⌈P / (spacing · h)⌉ rounded up to a
+    multiple of four, at least 8.
 
     ``h`` is the element edge length. The paper (§2.4, citing Hwang et al. 2004a) found about one
     collocation point per element optimal: too many points lock the elements, too few cannot
     represent the rigid-body motion (the fluid leaks through the ring). ``spacing`` is the target
-    arclength between points in units of ``h``.
+    arclength between points in units of ``h``. A multiple of four keeps the point set symmetric
+    under both body-axis reflections (the points include the ends of both axes), so a disk at
+    the centre of a square frame keeps the exact symmetry ω = −γ̇/2, U = 0 of the continuum.
     """
     for name, value in (("h", h), ("spacing", spacing)):
         if not (np.isfinite(value) and value > 0):
             raise ValueError(f"collocation_count: {name} must be a positive number, got {value!r}")
     ratio = ellipse.perimeter / (spacing * h)
     # shave rounding noise so that an exact integer ratio is not bumped up by one
-    return max(8, math.ceil(ratio * (1.0 - 1e-12)))
+    return max(8, 4 * math.ceil(ratio * (1.0 - 1e-12) / 4))
 
 
 # --------------------------------------------------------------------------------------------------

@@ -187,16 +187,20 @@ def test_normals(aspect):
 
 def test_collocation_count():
     disk = Ellipse(0.15, 0.15)
-    assert collocation_count(disk, 1 / 32) == math.ceil(2 * math.pi * 0.15 * 32) == 31
-    assert collocation_count(disk, 1 / 32, spacing=0.5) == 61
+    assert math.ceil(2 * math.pi * 0.15 * 32) == 31
+    assert collocation_count(disk, 1 / 32) == 32  # rounded up to a multiple of 4
+    assert collocation_count(disk, 1 / 32, spacing=0.5) == 64
     assert collocation_count(disk, 1.0) == 8  # floor of 8 points
     # P / h evaluates to 12.000000000000002 here: rounding noise must not add a point
     r = 12 * 0.1 / (2 * math.pi)
     assert collocation_count(Ellipse(r, r), 0.1) == 12
+    r13 = 13 * 0.1 / (2 * math.pi)
+    assert collocation_count(Ellipse(r13, r13), 0.1) == 16
     e = Ellipse(0.3, 0.075)
     for h in (1 / 16, 1 / 32, 1 / 64):
-        assert collocation_count(e, h) == math.ceil(e.perimeter / h)
-        assert abs(collocation_count(e, h / 2) - 2 * collocation_count(e, h)) <= 1
+        m = collocation_count(e, h)
+        assert m % 4 == 0 and 0 <= m - e.perimeter / h < 4
+        assert abs(collocation_count(e, h / 2) - 2 * m) <= 4
     with pytest.raises(ValueError, match="h"):
         collocation_count(e, 0.0)
 
