@@ -71,8 +71,8 @@ class Particles:
                     if i == j and ox == 0 and oy == 0:
                         continue
                     Xj = X[j] + (ox, oy)
-                    if np.hypot(*(Xj - X[i])) - reach > best[0] or np.hypot(*(Xj - X[i])) > reach + 1e-12 + max(best[0], 0) and best[0] < np.inf:
-                        continue
+                    if np.hypot(*(Xj - X[i])) - reach >= best[0]:
+                        continue  # the gap is at least the centre distance minus both majors
                     g = ellipse_gap(self.shapes[i], X[i], th[i], self.shapes[j], Xj, th[j])
                     if g < best[0]:
                         best = (g, i, j)
@@ -135,7 +135,7 @@ class Simulation:
                 if parts is not None:
                     rig = sol.rigid
                     parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i],
-                                  rig[i, 0], rig[i, 1], rig[i, 2], 0] for i in range(len(self.particles))])
+                                  rig[i, 0], rig[i, 1], rig[i, 2], state.crossings[i]] for i in range(len(self.particles))])
                 if fields is not None and k % every == 0:
                     fields.write(t, sol.u, sol.p)
                 if bar:

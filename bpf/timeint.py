@@ -25,6 +25,11 @@ class Kinematics:
     theta: np.ndarray
     U_prev: np.ndarray | None = None
     omega_prev: np.ndarray | None = None
+    crossings: np.ndarray | None = None  # net upward crossings of Γ3 by each centre
+
+    def __post_init__(self) -> None:
+        if self.crossings is None:
+            self.crossings = np.zeros(len(self.theta), dtype=np.int64)
 
     def advance(self, U: np.ndarray, omega: np.ndarray, dt: float) -> None:
         """One AB2 step (Euler if no history) with the velocities solved at the current state."""
@@ -40,6 +45,7 @@ class Kinematics:
     def wrap(self, frame: Frame, shift: float) -> np.ndarray:
         """Map centres into the frame at sliding shift Δ; returns the upward crossings n."""
         self.X, n = frame.wrap(self.X, shift)
+        self.crossings = self.crossings + n
         if self.U_prev is not None:
             self.U_prev = self.U_prev - n[:, None] * frame.jump[None, :]
         return n

@@ -19,6 +19,14 @@ def l2_norm(expr, mesh, degree: int = 10) -> float:
     return float(np.sqrt(COMM.allreduce(local, op=MPI.SUM)))
 
 
+def pytest_configure(config):
+    """Under mpirun every rank gets its own temporary base folder."""
+    if COMM.size > 1 and not config.option.basetemp:
+        import tempfile
+
+        config.option.basetemp = tempfile.mkdtemp(prefix=f"bpf-rank{COMM.rank}-")
+
+
 def pytest_collection_modifyitems(config, items):
     """Tests marked ``serial_only`` are skipped when pytest itself runs under mpirun."""
     if COMM.size > 1:

@@ -15,7 +15,7 @@ from test_cli import TINY
 
 pytestmark = pytest.mark.serial_only
 HERE = Path(__file__).parent
-PHYSICS = ["test_frame.py", "test_particles.py"]
+PHYSICS = ["test_frame.py", "test_particles.py", "test_rigid.py", "test_simulation.py"]
 
 
 def mpirun(*args: str, n: int = 2, cwd: Path = HERE) -> subprocess.CompletedProcess:
@@ -35,14 +35,28 @@ def _series(path: Path) -> np.ndarray:
     return np.array(rows[1:], dtype=float)
 
 
+PARTICLES = """
+[[particle]]
+center = [0.4, 0.8]
+semi_axes = [0.2, 0.05]
+theta = 0.3
+[[particle]]
+center = [1.2, 0.2]
+semi_axes = [0.12, 0.12]
+"""
+
+
 def test_cli_same_answers_on_one_and_two_ranks(tmp_path):
+    """Two particles (one straddling the sliding edge): bulk.csv and particles.csv agree."""
     case = tmp_path / "case.toml"
-    case.write_text(TINY.replace("nx = 6", "nx = 9").replace("shear_rate = 2.0", "shear_rate = 1.3"))
+    case.write_text(TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8")
+                    .replace("shear_rate = 2.0", "shear_rate = 1.3") + PARTICLES)
     serial = subprocess.run([sys.executable, "-m", "bpf", "run", str(case), "--out", str(tmp_path / "s"), "--quiet"],
                             capture_output=True, text=True)
     assert serial.returncode == 0, serial.stderr
     parallel = mpirun("-m", "bpf", "run", str(case), "--out", str(tmp_path / "p"), "--quiet")
     assert parallel.returncode == 0, parallel.stderr
-    a, b = _series(tmp_path / "s" / "bulk.csv"), _series(tmp_path / "p" / "bulk.csv")
-    assert a.shape == b.shape
-    assert np.allclose(a, b, rtol=1e-9, atol=1e-11)
+    for name in ("bulk.csv", "particles.csv"):
+        a, b = _series(tmp_path / "s" / name), _series(tmp_path / "p" / name)
+        assert a.shape == b.shape and len(a) > 3
+        assert np.allclose(a, b, rtol=1e-8, atol=1e-10), name

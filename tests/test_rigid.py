@@ -71,6 +71,20 @@ def test_balance_laws_hold_for_particles_across_the_edges(unit16, where, shift):
         assert np.any(np.abs(rings.offsets) > 0)  # some points really are mapped
 
 
+def test_a_centre_above_the_frame_and_its_wrapped_image_are_the_same_particle(unit16):
+    """Rings built from a centre above Γ3 or from its Lees–Edwards image give the same solve;
+    only the particle velocity differs, by exactly the jump f = γ̇H e_x."""
+    shift = 0.29
+    above = (0.6, 1.02)
+    image, n = UNIT.wrap(np.array([above]), shift)
+    a, _ = solve_one(unit16, ELLIPSE, 0.7, above, shift)
+    b, _ = solve_one(unit16, ELLIPSE, 0.7, image[0], shift)
+    assert n[0] == 1
+    assert b.rigid[0, 2] == pytest.approx(a.rigid[0, 2], abs=1e-10)
+    assert b.stress.sigma_xy == pytest.approx(a.stress.sigma_xy, abs=1e-10)
+    assert b.rigid[0, :2] == pytest.approx(a.rigid[0, :2] - UNIT.jump, abs=1e-10)
+
+
 def test_translation_by_whole_elements_across_the_right_edge_is_exact(unit16):
     """Horizontal periodicity is strong, so shifting by whole elements is a relabelling."""
     h = unit16.h
