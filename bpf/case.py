@@ -46,6 +46,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "output": {
         "fields_every": (int, 0, "write velocity/pressure/shear-rate fields every N steps (0: never)"),
         "progress_every": (float, 10.0, "seconds between progress lines when not on a terminal"),
+        "checkpoint_every": (int, 1, "write the restart checkpoint every N steps"),
+        "average_window": (list, [], "[t0, t1] for the time averages of the summary (empty: whole run)"),
     },
 }
 PARTICLE_SCHEMA: dict[str, tuple[type | tuple[type, ...], Any, str]] = {
@@ -129,8 +131,17 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
     t_end = case["time"].get("t_end")
     if isinstance(t_end, float) and t_end < 0:
         errors.append(f"time.t_end must be non-negative, got {t_end!r}")
-    if case["output"].get("fields_every", 0) < 0:
+    if isinstance(case["output"].get("fields_every"), int) and case["output"]["fields_every"] < 0:
         errors.append("output.fields_every must be >= 0")
+    if isinstance(case["output"].get("checkpoint_every"), int) and case["output"]["checkpoint_every"] < 1:
+        errors.append("output.checkpoint_every must be >= 1")
+    window = case["output"].get("average_window")
+    if isinstance(window, list) and window:
+        if len(window) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in window) \
+                or window[0] > window[1]:
+            errors.append(f"output.average_window must be [t0, t1] with t0 <= t1, got {window!r}")
+        else:
+            case["output"]["average_window"] = [float(v) for v in window]
     ordering = case["solver"].get("ordering")
     if isinstance(ordering, str) and ordering not in ORDERINGS:
         errors.append(f"solver.ordering must be one of {', '.join(ORDERINGS)}, got {ordering!r}"

@@ -1,4 +1,9 @@
-"""Command line: ``python3 -m bpf run CASE.toml --out DIR``."""
+"""Command line.
+
+    python3 -m bpf run CASE.toml --out DIR [--force] [--quiet]   run a case
+    python3 -m bpf run --restart DIR                              continue an interrupted run
+    python3 -m bpf plot DIR [...]                                 standard figures of a run
+"""
 
 from __future__ import annotations
 
@@ -9,29 +14,75 @@ from pathlib import Path
 from mpi4py import MPI
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python3 -m bpf", description=__doc__)
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python3 -m bpf", description="bpf: particles in a sliding bi-periodic frame")
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a case file")
-    run.add_argument("case", type=Path, help="case file (TOML)")
-    run.add_argument("--out", type=Path, required=True, help="output folder")
+    run = sub.add_parser("run", help="run a case file, or continue one with --restart")
+    run.add_argument("case", type=Path, nargs="?", help="case file (TOML)")
+    run.add_argument("--out", type=Path, help="output folder")
+    run.add_argument("--restart", type=Path, metavar="DIR", help="continue the run in DIR from its checkpoint")
+    run.add_argument("--force", action="store_true", help="overwrite an output folder that holds a run")
     run.add_argument("--quiet", action="store_true", help="no progress output")
-    args = parser.parse_args(argv)
+    plot = sub.add_parser("plot", help="draw the standard figures of a run folder")
+    plot.add_argument("run_dir", type=Path, help="output folder of a run")
+    plot.add_argument("--out", type=Path, help="folder for the PNGs (default: RUN_DIR/figures)")
+    plot.add_argument("--jeffery", action="store_true", help="overlay the Jeffery orbit on Θ(t)")
+    plot.add_argument("--times", type=float, nargs="*", help="times of the configuration snapshots")
+    return parser
 
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    comm = MPI.COMM_WORLD
+    if args.command == "plot":
+        from .plot import standard_figures
+
+        if comm.rank == 0:
+            try:
+                written = standard_figures(args.run_dir, args.out, jeffery=args.jeffery, times=args.times)
+            except (FileNotFoundError, ValueError) as err:
+                print(f"bpf: error: {err}", file=sys.stderr)
+                return 2
+            for path in written:
+                print(path)
+        return 0
+    return _run(args, comm)
+
+
+def _run(args, comm: MPI.Comm) -> int:
     from .case import CaseError, load
-    from .simulation import OverlapError, Simulation
+    from .simulation import Interrupted, OverlapError, Simulation
     from .system import SolverError
 
-    comm = MPI.COMM_WORLD
-    try:
-        case = load(args.case)
-        sim = Simulation(case, comm)
-        summary = sim.run(args.out, progress=not args.quiet)
-    except (CaseError, OverlapError, SolverError, ValueError) as err:
+    def fail(message: str, code: int = 2) -> int:
         if comm.rank == 0:
-            print(f"bpf: error: {err}", file=sys.stderr)
-        return 2
+            print(f"bpf: error: {message}", file=sys.stderr)
+        return code
+
+    if args.restart is not None:
+        if args.case is not None or args.out is not None:
+            return fail("--restart DIR takes the case and the output folder from DIR; give neither")
+        out, case_path = args.restart, args.restart / "case.toml"
+    else:
+        if args.case is None or args.out is None:
+            return fail("give a case file and --out DIR (or --restart DIR)")
+        out, case_path = args.out, args.case
+        if (out / "bulk.csv").exists() and not args.force:
+            return fail(f"{out} already holds a run; use --force to overwrite it, or --restart {out} to continue it")
+    try:
+        case = load(case_path)
+        sim = Simulation(case, comm)
+        summary = sim.run(out, progress=not args.quiet, restart=args.restart is not None)
+    except Interrupted as err:
+        return fail(str(err), 130)
+    except (CaseError, OverlapError, SolverError, ValueError, FileNotFoundError) as err:
+        return fail(str(err))
     if comm.rank == 0 and not args.quiet:
-        print(f"bpf: {summary['steps'] + 1} solves written to {args.out} "
-              f"({summary['wall_time_s']:.1f} s, {summary['dofs']} velocity/pressure dofs)", file=sys.stderr)
+        lines = [f"bpf: {summary['steps'] + 1 - summary['restarted_at_step']} solves written to {out} "
+                 f"({summary['wall_time_s']:.1f} s, {summary['dofs']} velocity/pressure unknowns)"]
+        if "relative_viscosity" in summary:
+            t0, t1 = summary["average_window"]
+            lines.append(f"bpf: over t in [{t0:g}, {t1:g}]: relative viscosity <sigma_xy>/(eta gamma_dot) = "
+                         f"{summary['relative_viscosity']:.6f}, mean N1 = {summary['mean_n1']:.6g}")
+        print("\n".join(lines), file=sys.stderr)
     return 0

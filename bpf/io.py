@@ -20,13 +20,21 @@ from .forms import strain_rate
 class CsvSeries:
     """A CSV file written by rank 0, one flushed row at a time (a crash keeps what was written)."""
 
-    def __init__(self, path: Path, header: Sequence[str], comm: MPI.Comm):
+    def __init__(self, path: Path, header: Sequence[str], comm: MPI.Comm, resume_at: int | None = None):
+        """Create ``path``, or with ``resume_at`` keep its rows with step < resume_at and append."""
         self.comm, self.header = comm, list(header)
         self._file: IO[str] | None = None
         if comm.rank == 0:
-            self._file = open(path, "w", newline="")
-            self._writer = csv.writer(self._file)
-            self._writer.writerow(self.header)
+            if resume_at is None:
+                self._file = open(path, "w", newline="")
+                self._writer = csv.writer(self._file)
+                self._writer.writerow(self.header)
+            else:
+                kept = truncated_rows(path, resume_at)
+                self._file = open(path, "w", newline="")
+                self._writer = csv.writer(self._file)
+                self._writer.writerow(self.header)
+                self._writer.writerows(kept)
             self._file.flush()
 
     def write(self, rows: Sequence[Sequence[object]]) -> None:
@@ -40,6 +48,28 @@ class CsvSeries:
         if self._file is not None:
             self._file.close()
             self._file = None
+
+
+def truncated_rows(path: Path, before_step: int) -> list[list[str]]:
+    """Data rows of a series CSV whose first column (step) is below ``before_step``."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))[1:]
+    return [r for r in rows if r and int(r[0]) < before_step]
+
+
+def read_series(path: Path) -> dict[str, np.ndarray]:
+    """A series CSV as columns of floats."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def save_checkpoint(path: Path, **arrays: np.ndarray) -> None:
+    """Write a checkpoint atomically (write, then rename): a crash never leaves half a file."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
 
 
 def _fmt(v: object) -> str:

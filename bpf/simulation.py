@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,11 +15,12 @@ import numpy as np
 
 from .case import ORDERINGS, dumps
 from .frame import Frame
-from .io import CsvSeries, FieldWriter, Progress
-from .particles import Ellipse, collocation_count, ellipse_gap
+from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
+from .particles import Ellipse, collocation_count
+from .placement import pair_gap
 from .problem import FrameProblem, Solution
 from .rigid import RingBlocks
-from .system import MumpsOptions
+from .system import MumpsOptions, SolverError
 from .timeint import Kinematics
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
@@ -63,19 +65,11 @@ class Particles:
         """Smallest gap over all pairs and periodic images (sliding shift included)."""
         best = (np.inf, -1, -1)
         X, th = self.state.X, self.state.theta
-        images = [(a * frame.length + b * shift, b * frame.height) for b in (-1, 0, 1) for a in (-2, -1, 0, 1, 2)]
         for i in range(len(self)):
             for j in range(i, len(self)):
-                reach = self.shapes[i].major + self.shapes[j].major
-                for ox, oy in images:
-                    if i == j and ox == 0 and oy == 0:
-                        continue
-                    Xj = X[j] + (ox, oy)
-                    if np.hypot(*(Xj - X[i])) - reach >= best[0]:
-                        continue  # the gap is at least the centre distance minus both majors
-                    g = ellipse_gap(self.shapes[i], X[i], th[i], self.shapes[j], Xj, th[j])
-                    if g < best[0]:
-                        best = (g, i, j)
+                g = pair_gap(frame, shift, self.shapes[i], X[i], th[i], self.shapes[j], X[j], th[j], same=i == j)
+                if g < best[0]:
+                    best = (g, i, j)
         return best
 
 
@@ -107,53 +101,141 @@ class Simulation:
         sol.rings = rings  # type: ignore[attr-defined]
         return sol
 
-    def run(self, out: Path, progress: bool = True) -> dict[str, Any]:
-        """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``."""
+    def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
+        """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
+
+        A checkpoint (particle state and AB2 history before the solve of step k) is written every
+        ``output.checkpoint_every`` steps, and always when the run stops early (solver failure,
+        overlap, SIGINT/SIGTERM): ``restart=True`` continues from it and reproduces the
+        uninterrupted series.
+        """
         comm, frame = self.comm, self.frame
-        if comm.rank == 0:
+        checkpoint = out / "checkpoint.npz"
+        start = 0
+        if restart:
+            start = self._restore(checkpoint)
+        elif comm.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
             (out / "case.toml").write_text(dumps(self.case))
         comm.barrier()
-        bulk = CsvSeries(out / "bulk.csv", BULK_HEADER, comm)
-        parts = CsvSeries(out / "particles.csv", PARTICLE_HEADER, comm) if len(self.particles) else None
+        resume = start if restart else None
+        bulk = CsvSeries(out / "bulk.csv", BULK_HEADER, comm, resume)
+        parts = CsvSeries(out / "particles.csv", PARTICLE_HEADER, comm, resume) if len(self.particles) else None
         every = self.case["output"]["fields_every"]
-        fields = FieldWriter(out / "fields", self.problem.V, self.problem.Q) if every else None
+        fields = None
+        if every:
+            folder = out / ("fields" if not restart else f"fields_from_step_{start}")
+            fields = FieldWriter(folder, self.problem.V, self.problem.Q)
         bar = Progress(self.steps, comm, self.case["output"]["progress_every"]) if progress else None
         state = self.particles.state
-        self.check_overlap(0.0)
+        ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
-        try:
-            for k in range(self.steps + 1):
-                t = k * self.dt
-                sol = self.solve(t)
-                st = sol.stress
-                diss = self.problem.dissipation(sol.u)
-                power = st.sigma_xy * frame.shear_rate * frame.area
-                residual = (power - diss) / max(abs(diss), 1e-300)
-                bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1],
-                             st.sigma_yx, diss, residual]])
+        k = start
+        with StopSignals() as stop:
+            try:
+                self.check_overlap(start * self.dt)
+                for k in range(start, self.steps + 1):
+                    t = k * self.dt
+                    if k % ck_every == 0 or k == start:
+                        self._checkpoint(checkpoint, k)
+                    sol = self.solve(t)
+                    st = sol.stress
+                    diss = self.problem.dissipation(sol.u)
+                    power = st.sigma_xy * frame.shear_rate * frame.area
+                    residual = (power - diss) / max(abs(diss), 1e-300)
+                    bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1],
+                                 st.sigma_yx, diss, residual]])
+                    if parts is not None:
+                        rig = sol.rigid
+                        parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0],
+                                      rig[i, 1], rig[i, 2], state.crossings[i]] for i in range(len(self.particles))])
+                    if fields is not None and k % every == 0:
+                        fields.write(t, sol.u, sol.p)
+                    if bar:
+                        bar.update(k, t, f"sigma_xy = {st.sigma_xy:.6g}")
+                    if k == self.steps:
+                        break
+                    if len(self.particles):
+                        state.advance(sol.rigid[:, :2], sol.rigid[:, 2], self.dt)
+                        state.wrap(frame, frame.shift(t + self.dt))
+                    if stop.requested(comm):
+                        self._checkpoint(checkpoint, k + 1)
+                        raise Interrupted(f"stopped by {stop.name} after step {k}; "
+                                          f"continue with: python3 -m bpf run --restart {out}")
+                    if len(self.particles):
+                        self.check_overlap(t + self.dt)
+            except (SolverError, OverlapError) as err:
+                self._checkpoint(checkpoint, k)
+                raise type(err)(f"{err} (step {k}, t = {k * self.dt:g}); the series up to step "
+                                f"{k - 1} and a checkpoint at step {k} are in {out}") from err
+            finally:
+                bulk.close()
                 if parts is not None:
-                    rig = sol.rigid
-                    parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i],
-                                  rig[i, 0], rig[i, 1], rig[i, 2], state.crossings[i]] for i in range(len(self.particles))])
-                if fields is not None and k % every == 0:
-                    fields.write(t, sol.u, sol.p)
-                if bar:
-                    bar.update(k, t, f"sigma_xy = {st.sigma_xy:.6g}")
-                if k == self.steps:
-                    break
-                if len(self.particles):
-                    state.advance(sol.rigid[:, :2], sol.rigid[:, 2], self.dt)
-                    state.wrap(frame, frame.shift(t + self.dt))
-                    self.check_overlap(t + self.dt)
-        finally:
-            bulk.close()
-            if parts is not None:
-                parts.close()
-            if fields is not None:
-                fields.close()
-        summary = {"steps": self.steps, "wall_time_s": time.monotonic() - wall,
-                   "dofs": self.problem.num_dofs, "ranks": comm.size}
-        if comm.rank == 0:
-            (out / "run.json").write_text(json.dumps(summary, indent=2) + "\n")
+                    parts.close()
+                if fields is not None:
+                    fields.close()
+        summary = self._summary(out, time.monotonic() - wall, start)
         return summary
+
+    def _checkpoint(self, path: Path, step: int) -> None:
+        if self.comm.rank == 0:
+            save_checkpoint(path, step=np.array(step), **self.particles.state.to_arrays())
+
+    def _restore(self, path: Path) -> int:
+        if not path.exists():
+            raise FileNotFoundError(f"no checkpoint to restart from: {path}")
+        data = self.comm.bcast(dict(np.load(path)) if self.comm.rank == 0 else None)
+        state = Kinematics.from_arrays(data)
+        if len(state.theta) != len(self.particles):
+            raise ValueError(f"{path} holds {len(state.theta)} particles, the case {len(self.particles)}")
+        self.particles.state = state
+        return int(data["step"])
+
+    def _summary(self, out: Path, wall: float, start: int) -> dict[str, Any]:
+        """Time averages over ``output.average_window`` (default: the whole run), to summary.json."""
+        summary: dict[str, Any] = {"steps": self.steps, "restarted_at_step": start, "wall_time_s": wall,
+                                   "dofs": self.problem.num_dofs, "ranks": self.comm.size}
+        if self.comm.rank == 0:
+            series = read_series(out / "bulk.csv")
+            t0, t1 = self.case["output"]["average_window"] or [0.0, self.steps * self.dt]
+            window = (series["t"] >= t0 - 1e-12) & (series["t"] <= t1 + 1e-12)
+            tau = self.frame.viscosity * self.frame.shear_rate
+            if np.any(window) and tau != 0:
+                summary.update({
+                    "average_window": [t0, t1],
+                    "relative_viscosity": float(np.mean(series["sigma_xy"][window]) / tau),
+                    "mean_sigma_xy": float(np.mean(series["sigma_xy"][window])),
+                    "mean_n1": float(np.mean(series["n1"][window])),
+                    "mean_n1_over_eta_gamma_dot": float(np.mean(series["n1"][window]) / tau),
+                    "area_fraction": float(sum(e.area for e in self.particles.shapes) / self.frame.area),
+                })
+            (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        return self.comm.bcast(summary)
+
+
+class Interrupted(RuntimeError):
+    """The run was stopped by a signal; outputs are flushed and a checkpoint is written."""
+
+
+class StopSignals:
+    """Turns SIGINT/SIGTERM into a request checked between steps (all ranks agree on it)."""
+
+    def __enter__(self) -> "StopSignals":
+        self.name: str | None = None
+        self._old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread
+                pass
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        self.name = signal.Signals(signum).name
+
+    def requested(self, comm: MPI.Comm) -> bool:
+        return bool(comm.allreduce(self.name is not None, op=MPI.LOR))
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)

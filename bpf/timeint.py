@@ -31,6 +31,19 @@ class Kinematics:
         if self.crossings is None:
             self.crossings = np.zeros(len(self.theta), dtype=np.int64)
 
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        n = len(self.theta)
+        has = self.U_prev is not None
+        return {"X": self.X, "theta": self.theta, "crossings": self.crossings,
+                "U_prev": self.U_prev if has else np.zeros((n, 2)),
+                "omega_prev": self.omega_prev if has else np.zeros(n), "has_history": np.array(has)}
+
+    @classmethod
+    def from_arrays(cls, a) -> "Kinematics":
+        has = bool(a["has_history"])
+        return cls(np.array(a["X"]), np.array(a["theta"]), np.array(a["U_prev"]) if has else None,
+                   np.array(a["omega_prev"]) if has else None, np.array(a["crossings"]))
+
     def advance(self, U: np.ndarray, omega: np.ndarray, dt: float) -> None:
         """One AB2 step (Euler if no history) with the velocities solved at the current state."""
         if self.U_prev is None:

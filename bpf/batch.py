@@ -1,0 +1,50 @@
+"""Run several cases side by side (one process each, ``workers`` at a time): used by the demos."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .case import dumps, validate
+
+
+def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: int = 1) -> dict[str, int]:
+    """Run every case into ``root/<name>``; returns the exit code per case (0: complete).
+
+    Each case file is validated first, so a bad demo fails before anything runs. A case that
+    stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
+    """
+    root.mkdir(parents=True, exist_ok=True)
+    queue = []
+    for name, case in cases.items():
+        resolved = validate(case)
+        folder = root / name
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "input.toml").write_text(dumps(resolved))
+        queue.append((name, folder))
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    running: dict[str, tuple[subprocess.Popen, float]] = {}
+    codes: dict[str, int] = {}
+    total, start = len(queue), time.monotonic()
+    while queue or running:
+        while queue and len(running) < workers:
+            name, folder = queue.pop(0)
+            cmd = [sys.executable, "-m", "bpf", "run", str(folder / "input.toml"), "--out", str(folder),
+                   "--force"]
+            if mpi_ranks > 1:
+                cmd = ["mpirun", "-n", str(mpi_ranks)] + cmd
+            log = open(folder / "run.log", "w")
+            running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), time.monotonic())
+            print(f"[{len(codes) + len(running)}/{total}] started {name}", flush=True)
+        time.sleep(0.5)
+        for name, (proc, t0) in list(running.items()):
+            if proc.poll() is not None:
+                codes[name] = proc.returncode
+                del running[name]
+                status = "done" if proc.returncode == 0 else f"STOPPED (exit {proc.returncode}), see {root / name / 'run.log'}"
+                print(f"[{len(codes)}/{total}] {name}: {status} in {time.monotonic() - t0:.0f} s "
+                      f"(elapsed {time.monotonic() - start:.0f} s)", flush=True)
+    return codes

@@ -1,0 +1,51 @@
+"""Random non-overlapping initial configurations (for the many-particle demos)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .frame import Frame
+from .particles import Ellipse, ellipse_gap
+
+
+def _images(frame: Frame, shift: float) -> list[tuple[float, float]]:
+    return [(a * frame.length + b * shift, b * frame.height) for b in (-1, 0, 1) for a in (-2, -1, 0, 1, 2)]
+
+
+def pair_gap(frame: Frame, shift: float, e1: Ellipse, X1, th1: float, e2: Ellipse, X2, th2: float,
+             same: bool = False) -> float:
+    """Smallest gap between particle 1 and every periodic image of particle 2 (sliding shift)."""
+    best = np.inf
+    for ox, oy in _images(frame, shift):
+        if same and ox == 0 and oy == 0:
+            continue
+        X = np.asarray(X2) + (ox, oy)
+        if np.hypot(*(X - np.asarray(X1))) - e1.major - e2.major >= best:
+            continue
+        best = min(best, ellipse_gap(e1, X1, th1, e2, X, th2))
+    return best
+
+
+def random_configuration(frame: Frame, shapes: list[Ellipse], seed: int, min_gap: float,
+                         max_tries: int = 200000) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and orientations drawn uniformly (fixed ``seed``), accepted one particle at a time
+    when every gap to the particles already placed and to all periodic images (at shift 0)
+    is at least ``min_gap``."""
+    rng = np.random.default_rng(seed)
+    X, theta = [], []
+    tries = 0
+    for e in shapes:
+        while True:
+            tries += 1
+            if tries > max_tries:
+                raise RuntimeError(f"could not place {len(shapes)} particles with gap {min_gap} "
+                                   f"in {max_tries} tries")
+            x = rng.uniform((0, 0), (frame.length, frame.height))
+            th = rng.uniform(0, np.pi)
+            if pair_gap(frame, 0.0, e, x, th, e, x, th, same=True) < min_gap:
+                continue
+            if all(pair_gap(frame, 0.0, e, x, th, f, Y, tf) >= min_gap for f, Y, tf in zip(shapes, X, theta)):
+                X.append(x)
+                theta.append(th)
+                break
+    return np.array(X), np.array(theta)

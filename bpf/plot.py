@@ -1,0 +1,198 @@
+"""Figures of run folders: series against t, particle configurations, the shear-rate field.
+
+``standard_figures`` draws what ``python3 -m bpf plot DIR`` writes; the demos compose the same
+functions over several runs.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Ellipse as EllipsePatch  # noqa: E402
+
+from .case import validate  # noqa: E402
+from .io import read_series  # noqa: E402
+from .particles import jeffery_theta  # noqa: E402
+
+
+@dataclass
+class Run:
+    """A run folder read back: the resolved case, the bulk series, per-particle series."""
+
+    path: Path
+    case: dict
+    bulk: dict[str, np.ndarray]
+    particles: list[dict[str, np.ndarray]]
+
+    @property
+    def frame(self):
+        from .simulation import frame_from_case
+
+        return frame_from_case(self.case)
+
+    def shapes(self) -> list[tuple[float, float]]:
+        return [tuple(p["semi_axes"]) for p in self.case["particle"]]
+
+
+def load_run(path: Path | str) -> Run:
+    path = Path(path)
+    for name in ("case.toml", "bulk.csv"):
+        if not (path / name).exists():
+            raise FileNotFoundError(f"{path} is not a run folder: {name} is missing")
+    case = validate(tomllib.loads((path / "case.toml").read_text()))
+    bulk = read_series(path / "bulk.csv")
+    particles = []
+    if (path / "particles.csv").exists():
+        p = read_series(path / "particles.csv")
+        for i in range(len(case["particle"])):
+            sel = p["id"] == i
+            particles.append({k: v[sel] for k, v in p.items()})
+    return Run(path, case, bulk, particles)
+
+
+def plot_series(ax, runs: dict[str, Run], column: str, label: str) -> None:
+    """A bulk column (sigma_xy, n1, ...) against t for several runs."""
+    for name, run in runs.items():
+        ax.plot(run.bulk["t"], run.bulk[column], label=name)
+    ax.set_xlabel("t")
+    ax.set_ylabel(label)
+    if len(runs) > 1:
+        ax.legend(fontsize="small")
+
+
+def plot_particles(ax, runs: dict[str, Run], column: str, label: str, ids: Iterable[int] | None = None,
+                   jeffery: bool = False) -> None:
+    """A particle column (theta, omega, ...) against t; optionally the Jeffery orbit (eq. 25)."""
+    for name, run in runs.items():
+        frame = run.frame
+        for i in ids if ids is not None else range(len(run.particles)):
+            p = run.particles[i]
+            tag = name if len(run.particles) == 1 else f"{name} P{i + 1}"
+            (line,) = ax.plot(p["t"], p[column], label=tag)
+            b, a = run.shapes()[i]
+            if jeffery and column == "theta" and b > a:
+                ax.plot(p["t"], jeffery_theta(p["t"], b / a, frame.shear_rate, theta0=p["theta"][0]),
+                        "--", color=line.get_color(), lw=0.8, label=f"Jeffery a_s={b / a:g}" if len(run.particles) == 1 else None)
+    ax.set_xlabel("t")
+    ax.set_ylabel(label)
+    ax.legend(fontsize="small")
+
+
+def full_rotation_period(t: np.ndarray, theta: np.ndarray) -> float:
+    """Time for Θ to advance by 2π (linear interpolation), NaN if the run is too short."""
+    target = theta[0] + 2 * np.pi
+    if theta[-1] < target:
+        return float("nan")
+    k = int(np.argmax(theta >= target))
+    return float(t[k - 1] + (target - theta[k - 1]) * (t[k] - t[k - 1]) / (theta[k] - theta[k - 1]))
+
+
+def draw_configuration(ax, run: Run, step: int, color: str = "C0") -> None:
+    """Particles at ``step`` with the periodic images that enter the frame (sliding shift applied)."""
+    frame = run.frame
+    L, H = frame.length, frame.height
+    t = step * run.case["time"]["dt"]
+    shift = frame.shift(t)
+    for i, p in enumerate(run.particles):
+        k = int(np.argmin(np.abs(p["step"] - step)))
+        b, a = run.shapes()[i]
+        for by in (-1, 0, 1):
+            for ax_ in (-1, 0, 1):
+                cx = p["x"][k] + ax_ * L + by * shift
+                cy = p["y"][k] + by * H
+                patch = EllipsePatch((cx, cy), 2 * a, 2 * b, angle=-np.degrees(p["theta"][k]),
+                                     facecolor=color, edgecolor="k", lw=0.5, alpha=0.8)
+                patch.set_clip_box(ax.bbox)
+                ax.add_patch(patch)
+                if by == 0 and ax_ == 0:
+                    ax.text(cx, cy, str(i + 1), ha="center", va="center", fontsize=6)
+    ax.set_xlim(0, L)
+    ax.set_ylim(0, H)
+    ax.set_aspect("equal")
+    ax.set_title(f"t = {t:g}", fontsize="small")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def standard_figures(path: Path | str, out: Path | None = None, jeffery: bool = False,
+                     times: list[float] | None = None) -> list[Path]:
+    """Θ, ω, ⟨σ_xy⟩ and N1 against t, and particle configurations, as PNGs in ``out``."""
+    run = load_run(path)
+    out = Path(out) if out else run.path / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=120)
+        plt.close(fig)
+        written.append(out / name)
+
+    runs = {run.path.name: run}
+    fig, axes = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+    plot_series(axes[0], runs, "sigma_xy", r"$\langle\sigma_{xy}\rangle$")
+    plot_series(axes[1], runs, "n1", r"$N_1$")
+    save(fig, "stress.png")
+    if run.particles:
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        plot_particles(ax, runs, "theta", r"$\Theta$ (rad)", jeffery=jeffery)
+        save(fig, "theta.png")
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        plot_particles(ax, runs, "omega", r"$\omega$")
+        save(fig, "omega.png")
+        t_end = run.bulk["t"][-1]
+        times = times if times else list(np.linspace(0, t_end, 4))
+        fig, axes = plt.subplots(1, len(times), figsize=(2.2 * len(times), 2.4))
+        for ax, t in zip(np.atleast_1d(axes), times):
+            draw_configuration(ax, run, int(round(t / run.case["time"]["dt"])))
+        save(fig, "configurations.png")
+    return written
+
+
+def shear_rate_field(run: Run, step: int, resolution: int = 200):
+    """Re-solve the instant ``step`` of a run (serially) and sample √(2D:D) on a grid.
+
+    Returns (x, y, rate) for ``pcolormesh``. The particle state is read from particles.csv, so the
+    field is that of the run at that step.
+    """
+    from mpi4py import MPI
+
+    import ufl
+    from dolfinx import fem
+
+    from .forms import strain_rate
+    from .simulation import Particles
+    from .problem import FrameProblem
+
+    frame = run.frame
+    case = run.case
+    problem = FrameProblem(MPI.COMM_SELF, frame, case["mesh"]["nx"], case["mesh"]["ny"])
+    parts = Particles.from_case(case, problem.h)
+    k = [int(np.argmin(np.abs(p["step"] - step))) for p in run.particles]
+    parts.state.X = np.array([[p["x"][j], p["y"][j]] for p, j in zip(run.particles, k)]).reshape(-1, 2)
+    parts.state.theta = np.array([p["theta"][j] for p, j in zip(run.particles, k)])
+    t = step * case["time"]["dt"]
+    shift = frame.shift(t)
+    sol = problem.solve(shift, parts.rings(frame, shift) if len(parts) else None)
+    W = fem.functionspace(problem.mesh, ("DG", 2))
+    rate = fem.Function(W)
+    D = strain_rate(sol.u)
+    rate.interpolate(fem.Expression(ufl.sqrt(2 * ufl.inner(D, D)), W.element.interpolation_points()))
+    xs = (np.arange(resolution) + 0.5) / resolution
+    X, Y = np.meshgrid(xs * frame.length, xs * frame.height)
+    pts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    from dolfinx import geometry
+
+    tree = geometry.bb_tree(problem.mesh, 2)
+    cells = geometry.compute_colliding_cells(problem.mesh, geometry.compute_collisions_points(tree, pts), pts)
+    first = cells.array[cells.offsets[:-1]].astype(np.int32)
+    values = rate.eval(pts, first).reshape(X.shape)
+    return X, Y, values

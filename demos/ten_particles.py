@@ -1,0 +1,96 @@
+"""Ten particles in a sliding bi-periodic frame (paper §4.3, Figs. 12–15).
+
+Ten a_s = 4 ellipses (semi-axes 0.2 and 0.05, φ = 31.41 %) and ten disks of the same area
+(r = 0.1) in a 1×1 frame, γ̇ = η = 1, at random positions and orientations from a fixed seed
+(numpy default_rng(20051127); each particle accepted when its gap to all others and to all
+periodic images is at least 0.02).
+
+Run:  docker/run python3 demos/ten_particles.py [--quick]
+Writes out/ten_particles[_quick]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
+fig14_stress.png, fig15_shear_rate.png.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import matplotlib.pyplot as plt  # noqa: E402
+
+from bpf.batch import run_cases  # noqa: E402
+from bpf.frame import Frame  # noqa: E402
+from bpf.particles import Ellipse, jeffery_theta  # noqa: E402
+from bpf.placement import random_configuration  # noqa: E402
+from bpf.plot import draw_configuration, load_run, plot_series, shear_rate_field  # noqa: E402
+
+SEED, MIN_GAP = 20051127, 0.02
+SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
+
+
+def case(axes, nx: int, dt: float, t_end: float) -> dict:
+    frame = Frame(1.0, 1.0, 1.0, 1.0)
+    X, theta = random_configuration(frame, [Ellipse(*axes)] * 10, SEED, MIN_GAP)
+    return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
+            "output": {"checkpoint_every": 10},
+            "particle": [{"center": [float(x), float(y)], "semi_axes": list(axes), "theta": float(th)}
+                         for (x, y), th in zip(X, theta)]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    root = Path("out") / ("ten_particles_quick" if args.quick else "ten_particles")
+    nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
+    cases = {name: case(axes, nx, dt, t_end) for name, axes in SHAPES.items()}
+    codes = run_cases(cases, root, workers=args.workers)
+    runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
+
+    fig, axes = plt.subplots(1, 2, figsize=(6, 3))
+    for ax, (name, run) in zip(axes, runs.items()):
+        draw_configuration(ax, run, 0, color="C0" if name == "ellipses" else "C1")
+        ax.set_title(f"{name}, t = 0", fontsize="small")
+    fig.suptitle("Fig. 12: initial configurations, φ = 31.41 %", fontsize="small")
+    fig.tight_layout(); fig.savefig(root / "fig12_initial.png", dpi=120); plt.close(fig)
+
+    if "ellipses" in runs:
+        run = runs["ellipses"]
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        for p in run.particles:
+            # Θ modulo π into (−π/2, π/2] as in the paper's Fig. 13
+            ax.plot(p["t"], np.mod(p["theta"] + np.pi / 2, np.pi) - np.pi / 2, lw=0.8)
+        t = run.bulk["t"]
+        ax.plot(t, np.mod(jeffery_theta(t, 4.0, 1.0) + np.pi / 2, np.pi) - np.pi / 2, "k--", label="Jeffery a_s = 4")
+        ax.set_xlabel("t"); ax.set_ylabel(r"$\Theta$ (mod π)"); ax.legend(fontsize="small")
+        ax.set_title("Fig. 13: orientations of the ten ellipses")
+        fig.tight_layout(); fig.savefig(root / "fig13_theta.png", dpi=120); plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    plot_series(ax, runs, "sigma_xy", r"$\langle\sigma_{xy}\rangle$")
+    ax.set_title("Fig. 14: bulk shear stress")
+    fig.tight_layout(); fig.savefig(root / "fig14_stress.png", dpi=120); plt.close(fig)
+
+    if "ellipses" in runs:
+        run = runs["ellipses"]
+        s = run.bulk["sigma_xy"]
+        steps = {"highest": int(run.bulk["step"][np.argmax(s)]), "lowest": int(run.bulk["step"][np.argmin(s)])}
+        fig, axes = plt.subplots(1, 2, figsize=(8, 3.8))
+        for ax, (label, step) in zip(axes, steps.items()):
+            X, Y, rate = shear_rate_field(run, step)
+            mesh = ax.pcolormesh(X, Y, rate, shading="auto", cmap="viridis", vmin=0, vmax=np.percentile(rate, 99))
+            draw_configuration(ax, run, step, color="none")
+            ax.set_title(f"{label} ⟨σxy⟩: t = {step * run.case['time']['dt']:g}", fontsize="small")
+            fig.colorbar(mesh, ax=ax, shrink=0.8, label=r"$\sqrt{2D:D}$")
+        fig.tight_layout(); fig.savefig(root / "fig15_shear_rate.png", dpi=120); plt.close(fig)
+    for name, run in runs.items():
+        print(f"{name:>9}: {len(run.bulk['t'])} steps, mean <sigma_xy> = {np.mean(run.bulk['sigma_xy']):.4f}")
+    print(f"outputs and figures in {root}")
+    sys.exit(0 if all(c == 0 for c in codes.values()) else 1)
+
+
+if __name__ == "__main__":
+    main()

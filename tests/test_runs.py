@@ -1,0 +1,115 @@
+"""Run-level behaviour: restart reproduces an uninterrupted run, summaries, plots, demos."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bpf.io import read_series
+
+pytestmark = pytest.mark.serial_only
+ROOT = Path(__file__).resolve().parent.parent
+
+CASE = """
+[frame]
+length = 1.0
+height = 1.0
+shear_rate = 1.0
+viscosity = 1.0
+[mesh]
+nx = 20
+ny = 20
+[time]
+dt = 0.05
+t_end = 4.0
+[output]
+checkpoint_every = 3
+average_window = [1.0, 4.0]
+[[particle]]
+center = [0.5, 0.93]
+semi_axes = [0.25, 0.0625]
+theta = 0.2
+[[particle]]
+center = [0.1, 0.3]
+semi_axes = [0.1, 0.1]
+"""
+
+
+def bpf(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "bpf", *args], capture_output=True, text=True, **kw)
+
+
+def test_sigterm_then_restart_reproduces_the_uninterrupted_run(tmp_path):
+    case = tmp_path / "case.toml"
+    case.write_text(CASE)
+    full = bpf("run", str(case), "--out", str(tmp_path / "full"), "--quiet")
+    assert full.returncode == 0, full.stderr
+
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "bpf", "run", str(case), "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait until a few steps are on disk
+        if (out / "bulk.csv").exists() and len((out / "bulk.csv").read_text().splitlines()) > 12:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "stopped by SIGTERM" in err and "--restart" in err
+    cut_rows = len(read_series(out / "bulk.csv")["step"])
+    assert 10 < cut_rows < 81  # interrupted, with its series flushed
+
+    again = bpf("run", str(case), "--out", str(out))
+    assert again.returncode == 2 and "already holds a run" in again.stderr  # not overwritten
+
+    resumed = bpf("run", "--restart", str(out), "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    for name in ("bulk.csv", "particles.csv"):
+        a, b = read_series(tmp_path / "full" / name), read_series(out / name)
+        assert np.array_equal(a["step"], b["step"])  # no duplicated or missing rows
+        for column in a:
+            assert np.allclose(a[column], b[column], rtol=1e-10, atol=1e-12), (name, column)
+    s_full = json.loads((tmp_path / "full" / "summary.json").read_text())
+    s_cut = json.loads((out / "summary.json").read_text())
+    assert s_cut["relative_viscosity"] == pytest.approx(s_full["relative_viscosity"], rel=1e-12)
+    bulk = read_series(out / "bulk.csv")
+    window = (bulk["t"] >= 1.0 - 1e-12)
+    assert s_full["relative_viscosity"] == pytest.approx(np.mean(bulk["sigma_xy"][window]), rel=1e-12)
+    assert s_full["average_window"] == [1.0, 4.0]
+
+
+def test_plot_writes_the_standard_figures(tmp_path):
+    case = tmp_path / "case.toml"
+    case.write_text(CASE.replace("t_end = 4.0", "t_end = 0.3"))
+    assert bpf("run", str(case), "--out", str(tmp_path / "r"), "--quiet").returncode == 0
+    r = bpf("plot", str(tmp_path / "r"), "--jeffery")
+    assert r.returncode == 0, r.stderr
+    for name in ("stress.png", "theta.png", "omega.png", "configurations.png"):
+        png = tmp_path / "r" / "figures" / name
+        assert png.stat().st_size > 5000 and png.read_bytes()[:4] == b"\x89PNG"
+    assert bpf("plot", str(tmp_path / "nothing")).returncode == 2
+
+
+@pytest.mark.parametrize("demo, figures", [
+    ("single_particle", ["fig5_omega.png", "fig6_theta.png", "fig7_period.png", "fig8_stress.png"]),
+    ("two_particles", ["fig10_configurations.png", "fig11_stress.png"]),
+    ("ten_particles", ["fig12_initial.png", "fig13_theta.png", "fig14_stress.png", "fig15_shear_rate.png"]),
+])
+def test_demo_quick(tmp_path, demo, figures):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, str(ROOT / "demos" / f"{demo}.py"), "--quick"], cwd=tmp_path,
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    folder = tmp_path / "out" / f"{demo}_quick"
+    assert f"outputs and figures in out/{demo}_quick" in r.stdout
+    for name in figures:
+        assert (folder / name).stat().st_size > 5000
