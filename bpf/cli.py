@@ -72,6 +72,9 @@ def _run(args, comm: MPI.Comm) -> int:
     try:
         case = load(case_path)
         sim = Simulation(case, comm)
+        if comm.rank == 0:
+            for warning in sim.warnings:
+                print(f"bpf: warning: {warning}", file=sys.stderr)
         summary = sim.run(out, progress=not args.quiet, restart=args.restart is not None)
     except Interrupted as err:
         return fail(str(err), 130)

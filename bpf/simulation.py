@@ -73,6 +73,28 @@ class Particles:
         return best
 
 
+def resolution_warnings(case: dict[str, Any], frame: Frame, h: float) -> list[str]:
+    """Warnings for collocation spacings that lock or leak and meshes too coarse for a particle;
+    raises ValueError for a particle that does not fit in the frame."""
+    out = []
+    spacing = case["collocation"]["spacing"]
+    if spacing < 0.5:
+        out.append(f"collocation.spacing = {spacing:g} element sizes: more than two points per element "
+                   "over-constrain the velocity (element locking); about 1 is optimal (paper §3)")
+    if spacing > 2.0:
+        out.append(f"collocation.spacing = {spacing:g} element sizes: fewer than one point per two elements "
+                   "lets the fluid leak through the rigid ring; about 1 is optimal (paper §3)")
+    for i, p in enumerate(case["particle"]):
+        major, minor = p["semi_axes"]
+        if 2 * major >= min(frame.length, frame.height):
+            raise ValueError(f"particle[{i}] does not fit in the frame: its major axis 2b = {2 * major:g} "
+                             f"is not smaller than min(L, H) = {min(frame.length, frame.height):g}")
+        if minor < 1.5 * h:
+            out.append(f"particle[{i}]: the minor semi-axis {minor:g} spans {minor / h:.2g} elements "
+                       f"(h = {h:.3g}); use at least 1.5 (a finer mesh)")
+    return out
+
+
 class Simulation:
     """Everything a run needs, built from a validated case."""
 
@@ -85,6 +107,7 @@ class Simulation:
         self.particles = Particles.from_case(case, self.problem.h)
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
+        self.warnings = resolution_warnings(case, self.frame, self.problem.h)
 
     def check_overlap(self, t: float) -> None:
         if not len(self.particles):

@@ -72,3 +72,16 @@ def test_bad_case_is_a_clear_error_without_traceback(tmp_path):
 def test_missing_case_file(tmp_path):
     r = run_bpf("run", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "out"))
     assert r.returncode == 2 and "case file not found" in r.stderr
+
+
+def test_resolution_warnings_and_a_particle_larger_than_the_frame(tmp_path):
+    case = tmp_path / "w.toml"
+    case.write_text(TINY + "[collocation]\nspacing = 3.0\n[[particle]]\ncenter = [0.7, 0.5]\nsemi_axes = [0.3, 0.1]\n")
+    r = run_bpf("run", str(case), "--out", str(tmp_path / "w"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "warning: collocation.spacing = 3 element sizes" in r.stderr and "leak" in r.stderr
+    assert "warning: particle[0]: the minor semi-axis 0.1 spans 0.4 elements" in r.stderr
+    big = tmp_path / "big.toml"
+    big.write_text(TINY + "[[particle]]\ncenter = [0.7, 0.5]\nsemi_axes = [0.6, 0.1]\n")
+    r = run_bpf("run", str(big), "--out", str(tmp_path / "big"))
+    assert r.returncode == 2 and "particle[0] does not fit in the frame" in r.stderr
