@@ -43,6 +43,11 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "collocation": {
         "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),
     },
+    "repulsion": {
+        "enabled": (bool, False, "short-range repulsion between particles (Glowinski et al. 1999)"),
+        "stiffness": (float, 100.0, "repulsion stiffness k: |F| = k η|γ̇| b_max ((ρ − g)/ρ)²"),
+        "range": (float, 1.0, "repulsion range ρ, in element sizes"),
+    },
     "output": {
         "fields_every": (int, 0, "write velocity/pressure/shear-rate fields every N steps (0: never)"),
         "progress_every": (float, 10.0, "seconds between progress lines when not on a terminal"),
@@ -122,7 +127,8 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
             errors.append(f"{section}.{key} must be positive, got {v!r}")
 
     for section, key in (("frame", "length"), ("frame", "height"), ("frame", "viscosity"),
-                         ("time", "dt"), ("collocation", "spacing")):
+                         ("time", "dt"), ("collocation", "spacing"), ("repulsion", "stiffness"),
+                         ("repulsion", "range")):
         positive(section, key)
     for key in ("nx", "ny"):
         v = case["mesh"].get(key)

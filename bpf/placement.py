@@ -5,25 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from .frame import Frame
-from .particles import Ellipse, ellipse_gap
-
-
-def _images(frame: Frame, shift: float) -> list[tuple[float, float]]:
-    return [(a * frame.length + b * shift, b * frame.height) for b in (-1, 0, 1) for a in (-2, -1, 0, 1, 2)]
-
-
-def pair_gap(frame: Frame, shift: float, e1: Ellipse, X1, th1: float, e2: Ellipse, X2, th2: float,
-             same: bool = False) -> float:
-    """Smallest gap between particle 1 and every periodic image of particle 2 (sliding shift)."""
-    best = np.inf
-    for ox, oy in _images(frame, shift):
-        if same and ox == 0 and oy == 0:
-            continue
-        X = np.asarray(X2) + (ox, oy)
-        if np.hypot(*(X - np.asarray(X1))) - e1.major - e2.major >= best:
-            continue
-        best = min(best, ellipse_gap(e1, X1, th1, e2, X, th2))
-    return best
+from .contact import pair_gap
+from .particles import Ellipse
 
 
 def random_configuration(frame: Frame, shapes: list[Ellipse], seed: int, min_gap: float,

@@ -105,8 +105,13 @@ class FrameProblem:
     def _gather(self, local: np.ndarray) -> np.ndarray:
         return np.concatenate(self.comm.allgather(local))
 
-    def solve(self, shift: float, rings: RingBlocks | None = None) -> Solution:
-        """Solve the instantaneous problem at sliding shift Δ (and with the given rigid rings)."""
+    def solve(self, shift: float, rings: RingBlocks | None = None, loads: np.ndarray | None = None,
+              extra_stress: np.ndarray | None = None) -> Solution:
+        """Solve the instantaneous problem at sliding shift Δ (and with the given rigid rings).
+
+        ``loads`` (N, 3): external forces/torques on the particles; ``extra_stress``: their
+        contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.contact).
+        """
         comm = self.comm
         mortar = self.sliding.assemble(shift)
         Cv = petsc_aij(mortar.matrix, self.layout_v, self.layout_u, comm)
@@ -122,7 +127,7 @@ class FrameProblem:
         rhs = {"u": self.rhs_u, "v": mortar.rhs[slice(*row_range(len(mortar.rhs), comm))]}
         temporary = [Cv, CvT]
         if rings is not None and rings.num_points:
-            temporary += rings.install(system, self.evaluator, self.layout_u, rhs)
+            temporary += rings.install(system, self.evaluator, self.layout_u, rhs, loads)
         nest = system.nest()
         try:
             x = solve_nest(nest, rhs, system.fields, self.mumps)
@@ -143,7 +148,7 @@ class FrameProblem:
         offsets = rings.offsets if rings is not None and rings.num_points else None
         stress = bulk_stress(self.frame, multipliers["h"], multipliers["v"], mortar,
                              multipliers["g"], self.gauge_point, lam_ring, offsets,
-                             pressure_shift=p_mean)
+                             pressure_shift=p_mean, extra=extra_stress)
         rigid = multipliers.get("r", np.zeros(0)).reshape(-1, 3)
         return Solution(float(np.mod(shift, self.frame.length)), u, p, multipliers, rigid, stress, mortar)
 

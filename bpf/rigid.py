@@ -73,9 +73,14 @@ class RingBlocks:
         return (-self.crossings[:, None] * self.frame.jump[None, :]).ravel()
 
     def install(
-        self, system: NestSystem, evaluator: PointEvaluator, layout_u: tuple[int, int], rhs: dict
+        self, system: NestSystem, evaluator: PointEvaluator, layout_u: tuple[int, int], rhs: dict,
+        loads: np.ndarray | None = None,
     ) -> list[PETSc.Mat]:
-        """Add the ring fields 'c' and 'r' and their blocks to ``system``; returns the new Mats."""
+        """Add the ring fields 'c' and 'r' and their blocks to ``system``; returns the new Mats.
+
+        ``loads`` (N, 3) are external forces and torques on the particles (e.g. a contact
+        repulsion): the balance rows become −Σ_k λ_k = F, −Σ_k r_k × λ_k = T.
+        """
         comm = system.comm
         nc, nr = 2 * self.num_points, 3 * self.num_particles
         c_range, r_range = row_range(nc, comm), row_range(nr, comm)
@@ -88,4 +93,6 @@ class RingBlocks:
         for key, M in ((("c", "u"), Cc), (("u", "c"), CcT), (("c", "r"), R), (("r", "c"), RT)):
             system.set(*key, M)
         rhs["c"] = self.rhs()[slice(*c_range)]
+        if loads is not None:
+            rhs["r"] = np.asarray(loads, dtype=float).ravel()[slice(*r_range)]
         return [Cc, CcT, R, RT]

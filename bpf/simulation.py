@@ -17,14 +17,14 @@ from .case import ORDERINGS, dumps
 from .frame import Frame
 from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
 from .particles import Ellipse, collocation_count
-from .placement import pair_gap
+from .contact import Repulsion, near_contacts
 from .problem import FrameProblem, Solution
 from .rigid import RingBlocks
 from .system import MumpsOptions, SolverError
 from .timeint import Kinematics
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
-               "dissipation", "energy_residual"]
+               "dissipation", "energy_residual", "min_gap"]
 PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings"]
 
 
@@ -60,17 +60,6 @@ class Particles:
     def rings(self, frame: Frame, shift: float) -> RingBlocks:
         arms = [e.boundary_offsets(th, m) for e, th, m in zip(self.shapes, self.state.theta, self.counts)]
         return RingBlocks.build(frame, shift, self.state.X, arms)
-
-    def min_gap(self, frame: Frame, shift: float) -> tuple[float, int, int]:
-        """Smallest gap over all pairs and periodic images (sliding shift included)."""
-        best = (np.inf, -1, -1)
-        X, th = self.state.X, self.state.theta
-        for i in range(len(self)):
-            for j in range(i, len(self)):
-                g = pair_gap(frame, shift, self.shapes[i], X[i], th[i], self.shapes[j], X[j], th[j], same=i == j)
-                if g < best[0]:
-                    best = (g, i, j)
-        return best
 
 
 def resolution_warnings(case: dict[str, Any], frame: Frame, h: float) -> list[str]:
@@ -108,20 +97,46 @@ class Simulation:
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
         self.warnings = resolution_warnings(case, self.frame, self.problem.h)
+        rep = case["repulsion"]
+        self.repulsion = Repulsion(rep["stiffness"], rep["range"] * self.problem.h) if rep["enabled"] else None
+        self._contacts_cache: tuple[float, Any] | None = None
 
-    def check_overlap(self, t: float) -> None:
+    def contacts(self, t: float):
+        """Near contacts and the smallest gap at time t for the current particle state (cached
+        until the state advances)."""
+        if self._contacts_cache is None or self._contacts_cache[0] != t:
+            p = self.particles
+            reach = self.repulsion.range if self.repulsion else 0.0
+            found = near_contacts(self.frame, self.frame.shift(t), p.shapes, p.state.X, p.state.theta, reach)
+            self._contacts_cache = (t, found)
+        return self._contacts_cache[1]
+
+    def check_overlap(self, t: float) -> float:
+        """The smallest gap at time t; raises OverlapError naming the pair when it is not positive."""
         if not len(self.particles):
-            return
-        gap, i, j = self.particles.min_gap(self.frame, self.frame.shift(t))
+            return float("inf")
+        _, (gap, i, j) = self.contacts(t)
         if gap <= 0:
             who = f"particles {i} and {j}" if i != j else f"particle {i} and its own periodic image"
-            raise OverlapError(f"{who} overlap at t = {t:g} (gap {gap:.3g})")
+            raise OverlapError(f"{who} overlap at t = {t:g} (gap {gap:.3g}); reduce the time step, refine "
+                               "the mesh, or enable [repulsion]")
+        return gap
 
     def solve(self, t: float) -> Solution:
         shift = self.frame.shift(t)
-        rings = self.particles.rings(self.frame, shift) if len(self.particles) else None
-        sol = self.problem.solve(shift, rings)
-        sol.rings = rings  # type: ignore[attr-defined]
+        rings = loads = extra = None
+        work = 0.0
+        if len(self.particles):
+            rings = self.particles.rings(self.frame, shift)
+            if self.repulsion is not None:
+                p = self.particles
+                loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
+                                                     self.contacts(t)[0])
+        sol = self.problem.solve(shift, rings, loads, extra)
+        if loads is not None:
+            # power of the contact forces on the particles, less what crosses the frame edges
+            work = float(np.sum(loads * sol.rigid)) - self.frame.shear_rate * extra[1, 0]
+        sol.contact_power = work  # type: ignore[attr-defined]
         return sol
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
@@ -164,10 +179,11 @@ class Simulation:
                     sol = self.solve(t)
                     st = sol.stress
                     diss = self.problem.dissipation(sol.u)
-                    power = st.sigma_xy * frame.shear_rate * frame.area
+                    power = st.sigma_xy * frame.shear_rate * frame.area + sol.contact_power
                     residual = (power - diss) / max(abs(diss), 1e-300)
+                    gap = self.check_overlap(t)
                     bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1],
-                                 st.sigma_yx, diss, residual]])
+                                 st.sigma_yx, diss, residual, gap]])
                     if parts is not None:
                         rig = sol.rigid
                         parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0],

@@ -55,13 +55,15 @@ def bulk_stress(
     lam_ring: np.ndarray | None = None,
     ring_offsets: np.ndarray | None = None,
     pressure_shift: float = 0.0,
+    extra: np.ndarray | None = None,
 ) -> BulkStress:
     """⟨σ⟩ from the horizontal, mortar, gauge and ring multipliers (all arrays global).
 
     ``lam_h`` (2n), ``lam_v`` (2m) and ``lam_ring`` (2M) are interleaved (x, y) per row;
     ``ring_offsets`` (M, 2) are the physical minus the wrapped collocation points.
     ``pressure_shift`` is the frame-mean pressure of the solve: the diagonal is reported for the
-    zero-mean pressure gauge (N1 and the shear stress do not depend on the gauge).
+    zero-mean pressure gauge (N1 and the shear stress do not depend on the gauge). ``extra`` is
+    any further ∫σ dA, e.g. that of contact forces across the frame edges (bpf.contact).
     """
     L, H = frame.length, frame.height
     S = np.zeros((2, 2))
@@ -72,4 +74,6 @@ def bulk_stress(
     S -= np.outer(np.asarray(gauge_point, dtype=float), lam_gauge[:2])
     if lam_ring is not None and len(lam_ring):
         S += ring_offsets.T @ lam_ring.reshape(-1, 2)
+    if extra is not None:
+        S += extra
     return BulkStress(S / frame.area + pressure_shift * np.eye(2))

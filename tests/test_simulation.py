@@ -103,13 +103,19 @@ def test_translation_invariance_over_one_frame_period(tmp_path):
         # overlap only through the periodic image across Γ2/Γ4
         ([{"center": [0.05, 0.5], "semi_axes": [0.1, 0.1]}, {"center": [0.9, 0.5], "semi_axes": [0.1, 0.1]}],
          "particles 0 and 1 overlap"),
-        ([{"center": [0.5, 0.5], "semi_axes": [0.6, 0.05], "theta": 1.5707963}], "its own periodic image"),
     ],
 )
 def test_initial_overlap_is_refused(tmp_path, particles, message):
     sim = Simulation(case(particles), COMM)
     with pytest.raises(OverlapError, match=message):
         sim.run(tmp_path / "o", progress=False)
+
+
+def test_a_particle_that_would_touch_its_own_image_is_refused():
+    """Every lattice vector is at least min(L, H) long, so a particle overlaps its own images
+    exactly when it does not fit: that is refused before anything is built."""
+    with pytest.raises(ValueError, match=r"particle\[0\] does not fit in the frame"):
+        Simulation(case([{"center": [0.5, 0.5], "semi_axes": [0.6, 0.05], "theta": 1.5707963}]), COMM)
 
 
 def test_overlap_through_the_sliding_image_is_refused(tmp_path):
@@ -121,3 +127,34 @@ def test_overlap_through_the_sliding_image_is_refused(tmp_path):
     sim.check_overlap(0.0)  # apart at Δ = 0: the image of disk 1 above Γ3 is at (0.55, 1.05)
     with pytest.raises(OverlapError, match="particles 0 and 1 overlap at t = 0.75"):
         sim.check_overlap(0.75)  # Δ = 0.75 carries that image to (0.3, 1.05), onto disk 0
+
+
+@pytest.mark.parametrize("centres", [[(0.3, 0.5), (0.5, 0.52)], [(0.5, 0.90), (0.52 - 0.3, 0.08)]])
+def test_repulsion_balances_and_keeps_the_energy_identity(centres):
+    """Two ellipses closer than the repulsion range (also across the sliding edge, at Δ = 0.3):
+    the rings carry exactly the contact loads, ⟨σ⟩ stays symmetric and the energy identity holds
+    once the power of the contact forces is counted."""
+    particles = [{"center": list(centres[0]), "semi_axes": [0.1, 0.05], "theta": 1.2},
+                 {"center": list(centres[1]), "semi_axes": [0.1, 0.05], "theta": 0.3}]
+    c = case(particles, nx=24)
+    c["repulsion"] = {"enabled": True, "stiffness": 50.0, "range": 3.0}
+    sim = Simulation(c, COMM)
+    t = 0.3
+    contacts, (gap, _, _) = sim.contacts(t)
+    assert 0 < gap < sim.repulsion.range and contacts
+    sol = sim.solve(t)
+    loads, extra = sim.repulsion.forces(sim.frame, sim.particles.shapes, sim.particles.state.X,
+                                        sim.particles.state.theta, contacts)
+    assert np.abs(loads).max() > 1e-3
+    lam = sol.multipliers["c"].reshape(-1, 2)
+    rings = sol_rings = sim.particles.rings(sim.frame, sim.frame.shift(t))
+    for p in range(2):
+        sel = sol_rings.particle == p
+        assert -lam[sel].sum(axis=0) == pytest.approx(loads[p, :2], abs=1e-9)
+        torque = np.sum(rings.arms[sel, 0] * lam[sel, 1] - rings.arms[sel, 1] * lam[sel, 0])
+        assert -torque == pytest.approx(loads[p, 2], abs=1e-9)
+    assert sol.stress.sigma_xy == pytest.approx(sol.stress.sigma_yx, abs=1e-10)
+    power = sol.stress.sigma_xy * sim.frame.area + sol.contact_power
+    assert sim.problem.dissipation(sol.u) == pytest.approx(power, rel=1e-9)
+    if centres[0][1] > 0.9:
+        assert np.any(np.abs(extra) > 0)  # the contact acts across the sliding edge
