@@ -6,6 +6,7 @@ assembled once; the mortar block (and, with particles, the ring blocks) are rebu
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -58,6 +59,7 @@ class FrameProblem:
         self.comm, self.frame = comm, frame
         self.nx, self.ny = int(nx), int(ny)
         self.mumps = mumps or MumpsOptions()
+        self.keep_matrix = False  # benchmarks: keep a copy of each assembled AIJ and right-hand side
         self.mesh, self.facet_tags = create_frame_mesh(comm, frame, nx, ny)
         self.h = min(frame.length / nx, frame.height / ny)
         force = body_force(ufl.SpatialCoordinate(self.mesh)) if body_force else None
@@ -113,6 +115,8 @@ class FrameProblem:
         contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.contact).
         """
         comm = self.comm
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
         mortar = self.sliding.assemble(shift)
         Cv = petsc_aij(mortar.matrix, self.layout_v, self.layout_u, comm)
         CvT = transpose(Cv)
@@ -129,8 +133,10 @@ class FrameProblem:
         if rings is not None and rings.num_points:
             temporary += rings.install(system, self.evaluator, self.layout_u, rhs, loads)
         nest = system.nest()
+        t1 = time.perf_counter()
+        timings["blocks"] = t1 - t0
         try:
-            x = solve_nest(nest, rhs, system.fields, self.mumps)
+            x = solve_nest(nest, rhs, system.fields, self.mumps, timings, keep=self if self.keep_matrix else None)
         finally:
             nest.destroy()
             for M in temporary:
@@ -150,6 +156,8 @@ class FrameProblem:
                              multipliers["g"], self.gauge_point, lam_ring, offsets,
                              pressure_shift=p_mean, extra=extra_stress)
         rigid = multipliers.get("r", np.zeros(0)).reshape(-1, 3)
+        timings["total"] = time.perf_counter() - t0
+        self.last_timings = timings
         return Solution(float(np.mod(shift, self.frame.length)), u, p, multipliers, rigid, stress, mortar)
 
     def _zero_mean(self, p: fem.Function) -> float:

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import time
+
 from mpi4py import MPI
 
 import numpy as np
@@ -65,23 +67,34 @@ class MumpsOptions:
     symmetric: bool = False  # LDLᵀ instead of LU
 
 
+def _event_time(name: str) -> float:
+    return PETSc.Log.Event(name).getPerfInfo()["time"]
+
+
 def solve_nest(
-    nest: PETSc.Mat, rhs: dict[str, np.ndarray], fields: list[Field], options: MumpsOptions
+    nest: PETSc.Mat, rhs: dict[str, np.ndarray], fields: list[Field], options: MumpsOptions,
+    timings: dict[str, float] | None = None, keep=None,
 ) -> dict[str, np.ndarray]:
     """Solve ``nest · x = rhs`` with MUMPS; ``rhs`` maps field names to owned entries.
 
     The nest is converted to AIJ (in place). Returns each field's owned entries of the solution.
+    ``timings`` receives the seconds spent converting, in MUMPS analysis, factorisation and solve
+    (from PETSc's log events; call ``PETSc.Log.begin()`` once to enable them).
     """
+    t0 = time.perf_counter()
     comm = nest.getComm().tompi4py()
     is_rows, _ = nest.getNestISs()
     nest.convert("aij")
     A = nest
+    t_convert = time.perf_counter() - t0
     x, b = A.createVecs()
     start = b.getOwnershipRange()[0]
     b.set(0.0)
     for f, iset in zip(fields, is_rows):
         if f.name in rhs:
             b.array[iset.getIndices() - start] = rhs[f.name]
+    if keep is not None:  # benchmarks re-solve the very same assembled system
+        keep.last_matrix, keep.last_rhs = A.copy(), b.copy()
     ksp = PETSc.KSP().create(comm)
     try:
         ksp.setOperators(A)
@@ -96,8 +109,19 @@ def solve_nest(
         if options.ordering is not None:
             F.setMumpsIcntl(7, options.ordering)
         try:
+            before = [_event_time(e) for e in ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym",
+                                               "MatCholFctrNum", "MatSolve")] if timings is not None else None
+            t1 = time.perf_counter()
             ksp.setUp()
+            t2 = time.perf_counter()
             ksp.solve(b, x)
+            t3 = time.perf_counter()
+            if timings is not None:
+                after = [_event_time(e) for e in ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym",
+                                                  "MatCholFctrNum", "MatSolve")]
+                d = [a - b_ for a, b_ in zip(after, before)]
+                timings.update(convert=t_convert, setup=t2 - t1, analysis=d[0] + d[2],
+                               factorisation=d[1] + d[3], solve=t3 - t2, mumps_solve=d[4])
         except PETSc.Error as err:
             raise SolverError(f"MUMPS failed: {err}") from err
         info1, null_pivots = F.getMumpsInfog(1), F.getMumpsInfog(28)

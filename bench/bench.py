@@ -1,0 +1,179 @@
+"""Per-step cost of bpf against the bare MUMPS cost of the same matrix (issue: performance).
+
+For each configuration the script builds a Simulation, runs a few warm-up steps, then times
+``--steps`` steps: building the time-dependent blocks (mortar, rings, nest), converting the nest
+to AIJ, MUMPS analysis, factorisation and solve (PETSc log events), and the rest of the step
+(post-processing, contacts, kinematics: the Python overhead). In the same run it re-solves the
+very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation + solve) and
+reports the ratio full step / bare MUMPS. Peak memory is the maximum resident set size.
+
+Configurations: the ten-particle demo case on nx = 32, 64, 128, and 1, 10, 50 particles at
+nx = 64. Output: a table on stdout and a CSV (default bench/results.csv) to compare runs.
+
+Run:  docker/run python3 bench/bench.py [--steps 5] [--only ten64] [--csv FILE]
+      docker/run mpirun -n 2 python3 bench/bench.py --only ten128
+      docker/run python3 bench/bench.py --soak 500      (memory over 500 steps)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+from mpi4py import MPI
+from petsc4py import PETSc
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bpf.case import validate  # noqa: E402
+from bpf.frame import Frame  # noqa: E402
+from bpf.particles import Ellipse  # noqa: E402
+from bpf.placement import random_configuration  # noqa: E402
+from bpf.simulation import Simulation  # noqa: E402
+
+COMM = MPI.COMM_WORLD
+
+
+def particles(n: int, major: float, minor: float, seed: int = 20051127) -> list[dict]:
+    X, theta = random_configuration(Frame(1, 1, 1, 1), [Ellipse(major, minor)] * n, seed, 0.02)
+    return [{"center": [float(x), float(y)], "semi_axes": [major, minor], "theta": float(t)}
+            for (x, y), t in zip(X, theta)]
+
+
+def configurations() -> dict[str, tuple[int, list[dict]]]:
+    ten = particles(10, 0.2, 0.05)
+    return {"ten32": (32, ten), "ten64": (64, ten), "ten128": (128, ten),
+            "one64": (64, particles(1, 0.2, 0.05)), "fifty64": (64, particles(50, 0.08, 0.02))}
+
+
+def case(nx: int, parts: list[dict], dt: float = 0.005) -> dict:
+    return validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+                     "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": 1.0}, "particle": parts})
+
+
+def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, ordering) -> float:
+    """Seconds for a fresh MUMPS LU (analysis + factorisation) and solve of A x = b."""
+    x = b.duplicate()
+    ksp = PETSc.KSP().create(A.getComm())
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    pc.setFactorSolverType("mumps")
+    pc.setFactorSetUpSolverType()
+    F = pc.getFactorMatrix()
+    F.setMumpsIcntl(14, 50)
+    if ordering is not None:
+        F.setMumpsIcntl(7, ordering)
+    A.getComm().tompi4py().barrier()
+    t0 = time.perf_counter()
+    ksp.setUp()
+    ksp.solve(b, x)
+    A.getComm().tompi4py().barrier()
+    elapsed = time.perf_counter() - t0
+    ksp.destroy()
+    x.destroy()
+    return elapsed
+
+
+def peak_mb() -> float:
+    return COMM.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM)
+
+
+def current_mb() -> float:
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[1])
+    return COMM.allreduce(pages * resource.getpagesize() / 2**20, op=MPI.SUM)
+
+
+def bench(name: str, nx: int, parts: list[dict], steps: int) -> dict:
+    sim = Simulation(case(nx, parts), COMM)
+    problem = sim.problem
+    problem.keep_matrix = True
+    state, frame = sim.particles.state, sim.frame
+    rows = []
+    for k in range(steps + 1):  # step 0 is a warm-up (JIT, first analysis)
+        t = k * sim.dt
+        COMM.barrier()
+        t0 = time.perf_counter()
+        sim.check_overlap(t)
+        sol = sim.solve(t)
+        problem.dissipation(sol.u)
+        state.advance(sol.rigid[:, :2], sol.rigid[:, 2], sim.dt)
+        state.wrap(frame, frame.shift(t + sim.dt))
+        COMM.barrier()
+        step = time.perf_counter() - t0
+        tm = dict(problem.last_timings)
+        bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps.ordering)
+        problem.last_matrix.destroy()
+        problem.last_rhs.destroy()
+        if k:
+            mumps = tm["analysis"] + tm["factorisation"] + tm["mumps_solve"]
+            rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
+                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare, mumps])
+    r = np.median(np.array(rows), axis=0)
+    return {"case": name, "ranks": COMM.size, "nx": nx, "particles": len(parts),
+            "unknowns": sim.problem.num_dofs + 2 * sum(sim.particles.counts) + 3 * len(parts),
+            "step_s": r[0], "blocks_s": r[1], "convert_s": r[2], "analysis_s": r[3], "factorisation_s": r[4],
+            "solve_s": r[5], "python_overhead_s": r[6], "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7],
+            "peak_memory_mb": peak_mb()}
+
+
+def soak(steps: int) -> None:
+    """Memory over many steps of the ten-particle case at nx = 32 (must stay flat)."""
+    nx, parts = configurations()["ten32"]
+    sim = Simulation(case(nx, parts, dt=0.002), COMM)
+    state, frame = sim.particles.state, sim.frame
+    for k in range(steps + 1):
+        t = k * sim.dt
+        sol = sim.solve(t)
+        state.advance(sol.rigid[:, :2], sol.rigid[:, 2], sim.dt)
+        state.wrap(frame, frame.shift(t + sim.dt))
+        if k % 50 == 0:
+            mb = current_mb()
+            if COMM.rank == 0:
+                print(f"step {k:5d}  resident memory {mb:8.1f} MB", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=5)
+    ap.add_argument("--only", nargs="*", help="configurations to run (default: all)")
+    ap.add_argument("--csv", type=Path, default=Path("bench/results.csv"))
+    ap.add_argument("--soak", type=int, default=0, help="run N steps and report memory instead")
+    args = ap.parse_args()
+    PETSc.Log.begin()
+    if args.soak:
+        soak(args.soak)
+        return
+    results = []
+    for name, (nx, parts) in configurations().items():
+        if args.only and name not in args.only:
+            continue
+        results.append(bench(name, nx, parts, args.steps))
+        if COMM.rank == 0:
+            r = results[-1]
+            print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
+                  f"step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} convert={r['convert_s']:.3f} "
+                  f"analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} solve={r['solve_s']:.3f} "
+                  f"python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
+                  f"ratio={r['step_over_bare']:.3f} peak={r['peak_memory_mb']:.0f}MB", flush=True)
+    if COMM.rank == 0 and results:
+        new = not args.csv.exists()
+        with open(args.csv, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=["date", "machine"] + list(results[0]))
+            if new:
+                w.writeheader()
+            for r in results:
+                w.writerow({"date": time.strftime("%Y-%m-%d %H:%M"), "machine": f"{platform.node()} {platform.processor() or platform.machine()}", **r})
+        print(f"appended to {args.csv}")
+
+
+if __name__ == "__main__":
+    main()
