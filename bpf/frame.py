@@ -42,7 +42,8 @@ class Frame:
 
     def shift(self, t: float) -> float:
         """Sliding shift Δ = {γ̇ H t}* reduced into [0, L) (eq. 1 and the modular map of eq. 8)."""
-        return float(np.mod(self.shear_rate * self.height * t, self.length))
+        shift = float(np.mod(self.shear_rate * self.height * t, self.length))
+        return shift if shift < self.length else 0.0  # np.mod(−tiny, L) rounds to L
 
     def wrap(self, points: np.ndarray, shift: float) -> tuple[np.ndarray, np.ndarray]:
         """Map points of the periodic extension into the frame (Lees–Edwards map).

@@ -85,7 +85,7 @@ class SlidingMortar:
         """Break points of the common refinement of the top and shifted bottom facets."""
         L = self.frame.length
         shifted = np.mod(self.bottom.vertices + shift, L)
-        points = np.unique(np.concatenate([self.top.vertices, shifted, [0.0, L]]))
+        points = np.unique(np.clip(np.concatenate([self.top.vertices, shifted, [0.0, L]]), 0.0, L))
         points = points[np.concatenate([[True], np.diff(points) > self._tol])]
         points[-1] = L  # the largest point is L up to the merge tolerance
         return points
@@ -94,6 +94,7 @@ class SlidingMortar:
         """The block rows ⟨μ_a e_c, u(x, H) − u({x − Δ}*, 0)⟩ = ⟨μ_a e_c, f⟩ (eq. 19)."""
         L = self.frame.length
         shift = float(np.mod(shift, L))
+        shift = shift if shift < L else 0.0
         brk = self.refinement(shift)
         a, b = brk[:-1], brk[1:]
         half = 0.5 * (b - a)
