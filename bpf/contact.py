@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .frame import Frame
-from .particles import Ellipse, ellipse_separation
+from .particles import Ellipse, ellipse_separation, separations
 
 
 @dataclass(frozen=True)
@@ -38,25 +38,46 @@ def image_shifts(frame: Frame, shift: float) -> np.ndarray:
 
 def near_contacts(frame: Frame, shift: float, shapes: list[Ellipse], X: np.ndarray, theta: np.ndarray,
                   reach: float) -> tuple[list[Contact], tuple[float, int, int]]:
-    """Pairs (with images) whose gap is below ``reach``, and the smallest gap with its pair."""
-    images = image_shifts(frame, shift)
-    majors = np.array([e.major for e in shapes])
-    found: list[Contact] = []
-    best = (np.inf, -1, -1)
+    """Pairs (with images) whose gap is below ``reach``, and the smallest gap with its pair.
+
+    Candidates are ranked by the lower bound |X_j + s − X_i| − b_i − b_j of their gap (vectorised
+    over all pairs and images), so exact ellipse gaps are computed only for pairs that can matter.
+    """
     n = len(shapes)
-    for i in range(n):
-        for j in range(i, n):
-            d = X[j][None, :] + images - X[i][None, :]
-            lower = np.hypot(d[:, 0], d[:, 1]) - majors[i] - majors[j]  # gap ≥ centre distance − b_i − b_j
-            for k in np.flatnonzero(lower < max(reach, min(best[0], 1e300))):
-                if i == j and not images[k].any():
-                    continue
-                g, normal = ellipse_separation(shapes[i], X[i], theta[i], shapes[j], X[j] + images[k], theta[j])
-                if g < best[0]:
-                    best = (g, i, j)
-                if g < reach:
-                    found.append(Contact(i, j, g, normal, images[k]))
-    return found, best
+    if n == 0:
+        return [], (np.inf, -1, -1)
+    images = image_shifts(frame, shift)
+    X = np.asarray(X, dtype=float).reshape(-1, 2)
+    majors = np.array([e.major for e in shapes])
+    d = X[None, :, None, :] + images[None, None, :, :] - X[:, None, None, :]  # (i, j, image, 2)
+    lower = np.hypot(d[..., 0], d[..., 1]) - majors[:, None, None] - majors[None, :, None]
+    i_idx, j_idx, k_idx = np.meshgrid(np.arange(n), np.arange(n), np.arange(len(images)), indexing="ij")
+    valid = (i_idx < j_idx) | ((i_idx == j_idx) & np.any(images != 0, axis=1)[None, None, :])
+    order = np.argsort(lower[valid], kind="stable")
+    cand = np.column_stack([i_idx[valid], j_idx[valid], k_idx[valid]])[order]
+    bounds = lower[valid][order]
+    aspect = max(e.aspect_ratio for e in shapes)
+    Q = np.array([e.shape_matrix(t) for e, t in zip(shapes, theta)])
+    gaps = np.full(len(cand), np.inf)
+    normals = np.zeros((len(cand), 2))
+
+    def evaluate(sel: np.ndarray) -> None:
+        if sel.size:
+            i, j, k = cand[sel].T
+            gaps[sel], normals[sel] = separations(Q[i], Q[j], X[j] + images[k] - X[i], aspect)
+
+    # the candidates with the smallest bounds first, then any other that could still be closer
+    first = np.arange(min(len(cand), 4 * n))
+    evaluate(first)
+    best_gap = np.min(gaps[first], initial=np.inf)
+    rest = np.flatnonzero((bounds < max(reach, best_gap)) & ~np.isin(np.arange(len(cand)), first))
+    evaluate(rest)
+    found = [Contact(int(i), int(j), float(g), nrm, images[k])
+             for (i, j, k), g, nrm in zip(cand, gaps, normals) if g < reach]
+    if not len(cand):
+        return found, (np.inf, -1, -1)
+    m = int(np.argmin(gaps))
+    return found, (float(gaps[m]), int(cand[m, 0]), int(cand[m, 1]))
 
 
 def pair_gap(frame: Frame, shift: float, e1: Ellipse, X1, th1: float, e2: Ellipse, X2, th2: float,

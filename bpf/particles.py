@@ -258,32 +258,44 @@ def ellipse_separation(
     (r1 + r2 − |d| for disks). The maximum over the angle of n is found by dense sampling followed
     by a vectorised safeguarded Newton refinement of every sampled local maximum.
     """
-    d = np.asarray(X2, dtype=float).reshape(2) - np.asarray(X1, dtype=float).reshape(2)
-    Q1, Q2 = e1.shape_matrix(th1), e2.shape_matrix(th2)
+    d = np.asarray(X2, dtype=float).reshape(1, 2) - np.asarray(X1, dtype=float).reshape(1, 2)
     aspect = max(e1.aspect_ratio, e2.aspect_ratio)
+    gap, normal = separations(e1.shape_matrix(th1)[None], e2.shape_matrix(th2)[None], d, aspect)
+    return float(gap[0]), normal[0]
+
+
+def separations(Q1: np.ndarray, Q2: np.ndarray, d: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ellipse_separation` for P pairs at once: shape matrices (P, 2, 2), centre offsets
+    d = X2 − X1 (P, 2), ``aspect`` the largest aspect ratio (sets the sampling density).
+    Returns the gaps (P,) and unit normals (P, 2)."""
+    P = len(d)
     n_samples = int(64 * max(4.0, min(aspect, 200.0)))
     step = _TWO_PI / n_samples
+    A1 = np.moveaxis(Q1, 0, -1)  # (2, 2, P): A1[0, 0] broadcasts against the angles
+    A2 = np.moveaxis(Q2, 0, -1)
 
-    def evaluate(phi: np.ndarray):
+    def evaluate(phi: np.ndarray, a1, a2, dd):
         c, s = np.cos(phi), np.sin(phi)
-        h1, h1p, h1pp = _support_terms(Q1, c, s)
-        h2, h2p, h2pp = _support_terms(Q2, c, s)
-        nd = c * d[0] + s * d[1]
-        npd = -s * d[0] + c * d[1]
+        h1, h1p, h1pp = _support_terms(a1, c, s)
+        h2, h2p, h2pp = _support_terms(a2, c, s)
+        nd = c * dd[0] + s * dd[1]
+        npd = -s * dd[0] + c * dd[1]
         return nd - h1 - h2, npd - h1p - h2p, -nd - h1pp - h2pp
 
     phi = np.arange(n_samples) * step
-    f, g, _ = evaluate(phi)
-    best = int(np.argmax(f))
-    best_f, best_phi = float(f[best]), float(phi[best])
+    f, g, _ = evaluate(phi[None, :], A1[..., None], A2[..., None], d.T[..., None])  # (P, S)
+    best = np.argmax(f, axis=1)
+    best_f = f[np.arange(P), best]
+    best_phi = phi[best]
     # intervals [φ_j, φ_j + step] on which f' changes sign from + to − hold a local maximum
-    j = np.flatnonzero((g > 0.0) & (np.roll(g, -1) <= 0.0))
+    pj, j = np.nonzero((g > 0.0) & (np.roll(g, -1, axis=1) <= 0.0))
     if j.size:
+        a1, a2, dd = A1[:, :, pj], A2[:, :, pj], d.T[:, pj]
         lo = phi[j]
         hi = lo + step
         x = lo + 0.5 * step
         for _ in range(60):
-            _, gx, gpx = evaluate(x)
+            _, gx, gpx = evaluate(x, a1, a2, dd)
             lo = np.where(gx > 0.0, x, lo)
             hi = np.where(gx <= 0.0, x, hi)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -294,11 +306,14 @@ def ellipse_separation(
                 x = x_new
                 break
             x = x_new
-        fx, _, _ = evaluate(x)
-        i = int(np.argmax(fx))
-        if fx[i] > best_f:
-            best_f, best_phi = float(fx[i]), float(x[i])
-    return best_f, np.array([math.cos(best_phi), math.sin(best_phi)])
+        fx, _, _ = evaluate(x, a1, a2, dd)
+        order = np.lexsort((fx, pj))  # per pair, the refined maximum comes last
+        last = np.r_[pj[order][1:] != pj[order][:-1], True]
+        p_best, f_ref, x_ref = pj[order][last], fx[order][last], x[order][last]
+        better = f_ref > best_f[p_best]
+        best_f[p_best[better]] = f_ref[better]
+        best_phi[p_best[better]] = x_ref[better]
+    return best_f, np.column_stack([np.cos(best_phi), np.sin(best_phi)])
 
 
 def ellipse_gap(

@@ -162,17 +162,26 @@ class FrameProblem:
 
     def _zero_mean(self, p: fem.Function) -> float:
         """Shift the pressure to zero frame mean (the solve fixes it on one cell only)."""
-        total = self.comm.allreduce(fem.assemble_scalar(fem.form(p * ufl.dx)), op=MPI.SUM)
-        mean = total / self.frame.area
-        const = fem.Function(self.Q)
-        const.interpolate(lambda x: np.full(x.shape[1], mean))
-        p.x.array[:] -= const.x.array
+        if not hasattr(self, "_p_mass"):
+            mass = assemble_vector(self.forms.q_mass)
+            self._p_mass = mass.array[: self.layout_p[0]].copy()  # DPC: no shared dofs
+            mass.destroy()
+            one = fem.Function(self.Q)
+            one.interpolate(lambda x: np.ones(x.shape[1]))
+            self._p_one = one.x.array.copy()
+        n = self.layout_p[0]
+        mean = self.comm.allreduce(float(self._p_mass @ p.x.array[:n]), op=MPI.SUM) / self.frame.area
+        p.x.array[:] -= mean * self._p_one
         return mean
 
     def dissipation(self, u: fem.Function) -> float:
         """∫_Ω 2η D(u):D(u) dA (the energy identity's right-hand side)."""
-        from .forms import strain_rate
+        if not hasattr(self, "_dissipation_form"):
+            from .forms import strain_rate
 
-        D = strain_rate(u)
-        value = fem.assemble_scalar(fem.form(2 * self.forms.viscosity * ufl.inner(D, D) * ufl.dx))
+            self._u_work = fem.Function(self.V)
+            D = strain_rate(self._u_work)
+            self._dissipation_form = fem.form(2 * self.forms.viscosity * ufl.inner(D, D) * ufl.dx)
+        self._u_work.x.array[:] = u.x.array
+        value = fem.assemble_scalar(self._dissipation_form)
         return self.comm.allreduce(value, op=MPI.SUM)

@@ -75,3 +75,31 @@ def test_arclength_collocation_is_equidistant(aspect, count):
     edges = np.append(th, 2 * np.pi)
     arcs = [scipy.integrate.quad(speed, edges[i], edges[i + 1], epsabs=1e-13)[0] for i in range(0, count, max(1, count // 7))]
     assert np.allclose(arcs, arcs[0], rtol=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 6), shift=st.floats(0, 1.0, exclude_max=True),
+       reach=st.floats(0.0, 0.2))
+def test_near_contacts_agree_with_all_pairs_and_images(seed, n, shift, reach):
+    """The pruned, batched contact search finds the same smallest gap as checking every pair
+    against every image one by one, and every pair closer than the reach."""
+    from bpf.contact import image_shifts, near_contacts
+    from bpf.particles import Ellipse, ellipse_gap
+
+    rng = np.random.default_rng(seed)
+    frame = Frame(1.0, 1.0, 1.0, 1.0)
+    shapes = [Ellipse(b, b / rng.uniform(1, 5)) for b in rng.uniform(0.05, 0.3, n)]
+    X, theta = rng.uniform(0, 1, (n, 2)), rng.uniform(0, np.pi, n)
+    found, (gap, i, j) = near_contacts(frame, shift, shapes, X, theta, reach)
+    brute = {}
+    for a in range(n):
+        for b in range(a, n):
+            for s in image_shifts(frame, shift):
+                if a == b and not s.any():
+                    continue
+                brute[(a, b, tuple(s))] = ellipse_gap(shapes[a], X[a], theta[a], shapes[b], X[b] + s, theta[b])
+    if not brute:
+        return
+    assert gap == pytest.approx(min(brute.values()), abs=1e-12)
+    close = {k for k, g in brute.items() if g < reach}
+    assert {(c.i, c.j, tuple(c.image)) for c in found} == close
