@@ -40,24 +40,31 @@ from bpf.simulation import Simulation  # noqa: E402
 COMM = MPI.COMM_WORLD
 
 
-def particles(n: int, major: float, minor: float, seed: int = 20051127) -> list[dict]:
-    X, theta = random_configuration(Frame(1, 1, 1, 1), [Ellipse(major, minor)] * n, seed, 0.02)
+def particles(n: int, major: float, minor: float, seed: int = 20051127, size: float = 1.0) -> list[dict]:
+    X, theta = random_configuration(Frame(size, size, 1, 1), [Ellipse(major, minor)] * n, seed, 0.02)
     return [{"center": [float(x), float(y)], "semi_axes": [major, minor], "theta": float(t)}
             for (x, y), t in zip(X, theta)]
 
 
-def configurations() -> dict[str, tuple[int, list[dict]]]:
+def configurations() -> dict[str, tuple[int, list[dict], float]]:
+    """name → (nx, particles, frame size)."""
     ten = particles(10, 0.2, 0.05)
-    return {"ten32": (32, ten), "ten64": (64, ten), "ten128": (128, ten),
-            "one64": (64, particles(1, 0.2, 0.05)), "fifty64": (64, particles(50, 0.08, 0.02))}
+    return {"ten32": (32, ten, 1.0), "ten64": (64, ten, 1.0), "ten128": (128, ten, 1.0),
+            "one64": (64, particles(1, 0.2, 0.05), 1.0), "fifty64": (64, particles(50, 0.08, 0.02), 1.0),
+            # scale: 100 ellipses (a_s = 4, φ = 12.6 %) in a 3 × 3 frame on 192 × 192
+            "hundred192": (192, particles(100, 0.12, 0.03, size=3.0), 3.0)}
 
 
-def case(nx: int, parts: list[dict], dt: float = 0.005) -> dict:
-    return validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
-                     "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": 1.0}, "particle": parts})
+SOLVER = {"ordering": "auto", "blr_tolerance": 0.0}
 
 
-def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, ordering) -> float:
+def case(nx: int, parts: list[dict], dt: float = 0.005, size: float = 1.0) -> dict:
+    return validate({"frame": {"length": size, "height": size, "shear_rate": 1.0, "viscosity": 1.0},
+                     "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": 1.0}, "particle": parts,
+                     "solver": dict(SOLVER)})
+
+
+def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, ordering, blr: float = 0.0) -> float:
     """Seconds for a fresh MUMPS LU (analysis + factorisation) and solve of A x = b."""
     x = b.duplicate()
     ksp = PETSc.KSP().create(A.getComm())
@@ -71,6 +78,9 @@ def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, ordering) -> float:
     F.setMumpsIcntl(14, 50)
     if ordering is not None:
         F.setMumpsIcntl(7, ordering)
+    if blr > 0:
+        F.setMumpsIcntl(35, 1)
+        F.setMumpsCntl(7, blr)
     A.getComm().tompi4py().barrier()
     t0 = time.perf_counter()
     ksp.setUp()
@@ -92,8 +102,8 @@ def current_mb() -> float:
     return COMM.allreduce(pages * resource.getpagesize() / 2**20, op=MPI.SUM)
 
 
-def bench(name: str, nx: int, parts: list[dict], steps: int) -> dict:
-    sim = Simulation(case(nx, parts), COMM)
+def bench(name: str, nx: int, parts: list[dict], size: float, steps: int) -> dict:
+    sim = Simulation(case(nx, parts, size=size), COMM)
     problem = sim.problem
     problem.keep_matrix = True
     state, frame = sim.particles.state, sim.frame
@@ -110,7 +120,7 @@ def bench(name: str, nx: int, parts: list[dict], steps: int) -> dict:
         COMM.barrier()
         step = time.perf_counter() - t0
         tm = dict(problem.last_timings)
-        bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps.ordering)
+        bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps.ordering, problem.mumps.blr_tolerance)
         problem.last_matrix.destroy()
         problem.last_rhs.destroy()
         if k:
@@ -127,8 +137,8 @@ def bench(name: str, nx: int, parts: list[dict], steps: int) -> dict:
 
 def soak(steps: int) -> None:
     """Memory over many steps of the ten-particle case at nx = 32 (must stay flat)."""
-    nx, parts = configurations()["ten32"]
-    sim = Simulation(case(nx, parts, dt=0.002), COMM)
+    nx, parts, size = configurations()["ten32"]
+    sim = Simulation(case(nx, parts, dt=0.002, size=size), COMM)
     state, frame = sim.particles.state, sim.frame
     for k in range(steps + 1):
         t = k * sim.dt
@@ -147,16 +157,20 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", help="configurations to run (default: all)")
     ap.add_argument("--csv", type=Path, default=Path("bench/results.csv"))
     ap.add_argument("--soak", type=int, default=0, help="run N steps and report memory instead")
+    ap.add_argument("--ordering", default="auto", help="MUMPS ordering (as [solver] ordering)")
+    ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
     args = ap.parse_args()
     PETSc.Log.begin()
     if args.soak:
         soak(args.soak)
         return
     results = []
-    for name, (nx, parts) in configurations().items():
-        if args.only and name not in args.only:
+    SOLVER.update(ordering=args.ordering, blr_tolerance=args.blr)
+    for name, (nx, parts, size) in configurations().items():
+        if (args.only and name not in args.only) or (not args.only and name == "hundred192"):
             continue
-        results.append(bench(name, nx, parts, args.steps))
+        results.append(bench(name, nx, parts, size, args.steps))
+        results[-1].update(ordering=args.ordering, blr_tolerance=args.blr)
         if COMM.rank == 0:
             r = results[-1]
             print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
@@ -165,6 +179,7 @@ def main() -> None:
                   f"python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                   f"ratio={r['step_over_bare']:.3f} peak={r['peak_memory_mb']:.0f}MB", flush=True)
     if COMM.rank == 0 and results:
+        args.csv.parent.mkdir(parents=True, exist_ok=True)
         new = not args.csv.exists()
         with open(args.csv, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=["date", "machine"] + list(results[0]))

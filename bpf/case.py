@@ -39,6 +39,7 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "solver": {
         "symmetric": (bool, False, "MUMPS LDLᵀ (true) or LU (false)"),
         "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd"),
+        "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
     },
     "collocation": {
         "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),

@@ -91,7 +91,8 @@ class Simulation:
         self.case, self.comm = case, comm
         self.frame = frame_from_case(case)
         s = case["solver"]
-        mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"])
+        mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"],
+                             blr_tolerance=s["blr_tolerance"])
         self.problem = FrameProblem(comm, self.frame, case["mesh"]["nx"], case["mesh"]["ny"], mumps=mumps)
         self.particles = Particles.from_case(case, self.problem.h)
         self.dt = case["time"]["dt"]

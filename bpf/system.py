@@ -65,6 +65,7 @@ class MumpsOptions:
     ordering: int | None = None  # ICNTL(7); None lets MUMPS choose
     memory_relaxation: int = 50  # ICNTL(14), percent
     symmetric: bool = False  # LDLᵀ instead of LU
+    blr_tolerance: float = 0.0  # > 0: block low-rank factorisation (ICNTL(35), CNTL(7))
 
 
 def _event_time(name: str) -> float:
@@ -108,6 +109,9 @@ def solve_nest(
         F.setMumpsIcntl(14, options.memory_relaxation)
         if options.ordering is not None:
             F.setMumpsIcntl(7, options.ordering)
+        if options.blr_tolerance > 0:
+            F.setMumpsIcntl(35, 1)
+            F.setMumpsCntl(7, options.blr_tolerance)
         try:
             before = [_event_time(e) for e in ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym",
                                                "MatCholFctrNum", "MatSolve")] if timings is not None else None
