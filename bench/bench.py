@@ -46,13 +46,14 @@ def particles(n: int, major: float, minor: float, seed: int = 20051127, size: fl
             for (x, y), t in zip(X, theta)]
 
 
-def configurations() -> dict[str, tuple[int, list[dict], float]]:
-    """name → (nx, particles, frame size)."""
-    ten = particles(10, 0.2, 0.05)
-    return {"ten32": (32, ten, 1.0), "ten64": (64, ten, 1.0), "ten128": (128, ten, 1.0),
-            "one64": (64, particles(1, 0.2, 0.05), 1.0), "fifty64": (64, particles(50, 0.08, 0.02), 1.0),
+def configurations() -> dict[str, callable]:
+    """name → a function giving (nx, particles, frame size); built only when run."""
+    ten = lambda: particles(10, 0.2, 0.05)  # noqa: E731
+    return {"ten32": lambda: (32, ten(), 1.0), "ten64": lambda: (64, ten(), 1.0),
+            "ten128": lambda: (128, ten(), 1.0), "one64": lambda: (64, particles(1, 0.2, 0.05), 1.0),
+            "fifty64": lambda: (64, particles(50, 0.08, 0.02), 1.0),
             # scale: 100 ellipses (a_s = 4, φ = 12.6 %) in a 3 × 3 frame on 192 × 192
-            "hundred192": (192, particles(100, 0.12, 0.03, size=3.0), 3.0)}
+            "hundred192": lambda: (192, particles(100, 0.12, 0.03, size=3.0), 3.0)}
 
 
 SOLVER = {"ordering": "auto", "blr_tolerance": 0.0}
@@ -137,7 +138,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int) -> dic
 
 def soak(steps: int) -> None:
     """Memory over many steps of the ten-particle case at nx = 32 (must stay flat)."""
-    nx, parts, size = configurations()["ten32"]
+    nx, parts, size = configurations()["ten32"]()
     sim = Simulation(case(nx, parts, dt=0.002, size=size), COMM)
     state, frame = sim.particles.state, sim.frame
     for k in range(steps + 1):
@@ -166,9 +167,10 @@ def main() -> None:
         return
     results = []
     SOLVER.update(ordering=args.ordering, blr_tolerance=args.blr)
-    for name, (nx, parts, size) in configurations().items():
+    for name, make in configurations().items():
         if (args.only and name not in args.only) or (not args.only and name == "hundred192"):
             continue
+        nx, parts, size = make()
         results.append(bench(name, nx, parts, size, args.steps))
         results[-1].update(ordering=args.ordering, blr_tolerance=args.blr)
         if COMM.rank == 0:
