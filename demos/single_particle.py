@@ -4,7 +4,7 @@ One ellipse at the centre of a 1×1 frame, γ̇ = η = 1, area fraction 7.068 % 
 of radius 0.15: b·a = 0.15²), aspect ratios a_s = 1, 1.96, 4, and 1.5, 2.5, 3, 5 for the period
 of a full rotation. Each run lasts 1.15 Jeffery periods (eq. 26).
 
-Run:  docker/run python3 demos/single_particle.py [--quick]
+Run:  docker/run python3 demos/single_particle.py [--quick] [--plot-only]
 Writes out/single_particle[_quick]/<case>/ (run folders) and the figures fig5_omega.png,
 fig6_theta.png, fig7_period.png, fig8_stress.png next to them.
 """
@@ -39,6 +39,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
     args = ap.parse_args()
     root = Path("out") / ("single_particle_quick" if args.quick else "single_particle")
     if args.quick:
@@ -47,7 +48,7 @@ def main() -> None:
     else:
         ratios, nx, dt = PERIOD_RATIOS, 48, 0.02
         cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1)) for r in ratios}
-    codes = run_cases(cases, root, workers=args.workers)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers)
     runs = {f"a_s = {r:g}": load_run(root / f"as{r:g}") for r in ratios if (root / f"as{r:g}" / "bulk.csv").exists()}
     shown = {k: v for k, v in runs.items() if float(k.split("=")[1]) in FIGURE_RATIOS}
 

@@ -43,11 +43,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
     args = ap.parse_args()
     root = Path("out") / ("ten_particles_quick" if args.quick else "ten_particles")
     nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
     cases = {name: case(axes, nx, dt, t_end) for name, axes in SHAPES.items()}
-    codes = run_cases(cases, root, workers=args.workers)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
     fig, axes = plt.subplots(1, 2, figsize=(6, 3))

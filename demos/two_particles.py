@@ -39,12 +39,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
     args = ap.parse_args()
     root = Path("out") / ("two_particles_quick" if args.quick else "two_particles")
     nx, dt, t_end = (16, 0.1, 1.0) if args.quick else (48, 0.02, 10.0)
     cases = {name: case(ELLIPSE, th, nx, dt, t_end) for name, th in THETA2.items()}
     cases["disks"] = case(DISK, 0.0, nx, dt, t_end)
-    codes = run_cases(cases, root, workers=args.workers)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
     times = np.linspace(0, t_end, 5)
