@@ -5,8 +5,8 @@ Ten a_s = 4 ellipses (semi-axes 0.2 and 0.05, φ = 31.41 %) and ten disks of the
 (numpy default_rng(20051127); each particle accepted when its gap to all others and to all
 periodic images is at least 0.02).
 
-Run:  docker/run python3 demos/ten_particles.py [--quick]
-Writes out/ten_particles[_quick]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
+Run:  docker/run python3 demos/ten_particles.py [--quick] [--repulsion] [--plot-only]
+Writes out/ten_particles[_quick][_repulsion]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
 fig14_stress.png, fig15_shear_rate.png.
 """
 
@@ -29,12 +29,13 @@ SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
 
 
-def case(axes, nx: int, dt: float, t_end: float) -> dict:
+def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False) -> dict:
     frame = Frame(1.0, 1.0, 1.0, 1.0)
     X, theta = random_configuration(frame, [Ellipse(*axes)] * 10, SEED, MIN_GAP)
     return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
             "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
             "output": {"checkpoint_every": 10},
+            "repulsion": {"enabled": repulsion},
             "particle": [{"center": [float(x), float(y)], "semi_axes": list(axes), "theta": float(th)}
                          for (x, y), th in zip(X, theta)]}
 
@@ -44,10 +45,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
+    ap.add_argument("--repulsion", action="store_true", help="enable the short-range repulsion ([repulsion])")
     args = ap.parse_args()
-    root = Path("out") / ("ten_particles_quick" if args.quick else "ten_particles")
+    root = Path("out") / (("ten_particles_quick" if args.quick else "ten_particles") + ("_repulsion" if args.repulsion else ""))
     nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
-    cases = {name: case(axes, nx, dt, t_end) for name, axes in SHAPES.items()}
+    cases = {name: case(axes, nx, dt, t_end, args.repulsion) for name, axes in SHAPES.items()}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
