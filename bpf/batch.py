@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -48,3 +49,12 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
                 print(f"[{len(codes)}/{total}] {name}: {status} in {time.monotonic() - t0:.0f} s "
                       f"(elapsed {time.monotonic() - start:.0f} s)", flush=True)
     return codes
+
+
+def demo_parser(doc: str) -> argparse.ArgumentParser:
+    """The command line every demo shares: --quick, --workers, --plot-only."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
+    ap.add_argument("--workers", type=int, default=2, help="runs side by side (one process each)")
+    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
+    return ap

@@ -58,6 +58,14 @@ def load_run(path: Path | str) -> Run:
     return Run(path, case, bulk, particles)
 
 
+def save(fig, path: Path, dpi: int = 120) -> Path:
+    """Lay out, write and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return Path(path)
+
+
 def plot_series(ax, runs: dict[str, Run], column: str, label: str) -> None:
     """A bulk column (sigma_xy, n1, ...) against t for several runs."""
     for name, run in runs.items():
@@ -130,30 +138,24 @@ def standard_figures(path: Path | str, out: Path | None = None, jeffery: bool = 
     out.mkdir(parents=True, exist_ok=True)
     written = []
 
-    def save(fig, name):
-        fig.tight_layout()
-        fig.savefig(out / name, dpi=120)
-        plt.close(fig)
-        written.append(out / name)
-
     runs = {run.path.name: run}
     fig, axes = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
     plot_series(axes[0], runs, "sigma_xy", r"$\langle\sigma_{xy}\rangle$")
     plot_series(axes[1], runs, "n1", r"$N_1$")
-    save(fig, "stress.png")
+    written.append(save(fig, out / "stress.png"))
     if run.particles:
         fig, ax = plt.subplots(figsize=(6, 3.5))
         plot_particles(ax, runs, "theta", r"$\Theta$ (rad)", jeffery=jeffery)
-        save(fig, "theta.png")
+        written.append(save(fig, out / "theta.png"))
         fig, ax = plt.subplots(figsize=(6, 3.5))
         plot_particles(ax, runs, "omega", r"$\omega$")
-        save(fig, "omega.png")
+        written.append(save(fig, out / "omega.png"))
         t_end = run.bulk["t"][-1]
         times = times if times else list(np.linspace(0, t_end, 4))
         fig, axes = plt.subplots(1, len(times), figsize=(2.2 * len(times), 2.4))
         for ax, t in zip(np.atleast_1d(axes), times):
             draw_configuration(ax, run, int(round(t / run.case["time"]["dt"])))
-        save(fig, "configurations.png")
+        written.append(save(fig, out / "configurations.png"))
     return written
 
 

@@ -9,7 +9,6 @@ Writes out/single_particle[_quick]/<case>/ (run folders) and the figures fig5_om
 fig6_theta.png, fig7_period.png, fig8_stress.png next to them.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -18,9 +17,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.batch import run_cases  # noqa: E402
+from bpf.batch import demo_parser, run_cases  # noqa: E402
 from bpf.particles import jeffery_period  # noqa: E402
-from bpf.plot import full_rotation_period, load_run, plot_particles, plot_series  # noqa: E402
+from bpf.plot import save, full_rotation_period, load_run, plot_particles, plot_series  # noqa: E402
 
 RADIUS = 0.15  # the disk of the same area
 FIGURE_RATIOS = (1.0, 1.96, 4.0)
@@ -36,10 +35,7 @@ def case(aspect: float, nx: int, dt: float, t_end: float) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
+    ap = demo_parser(__doc__)
     args = ap.parse_args()
     root = Path("out") / ("single_particle_quick" if args.quick else "single_particle")
     if args.quick:
@@ -55,13 +51,13 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(6, 3.5))
     plot_particles(ax, shown, "omega", r"$\omega$")
     ax.set_title("Fig. 5: angular velocity")
-    fig.tight_layout(); fig.savefig(root / "fig5_omega.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig5_omega.png")
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     plot_particles(ax, {k: v for k, v in shown.items() if k == "a_s = 4"}, "theta", r"$\Theta$ (rad)", jeffery=True)
     plot_particles(ax, {k: v for k, v in shown.items() if k != "a_s = 4"}, "theta", r"$\Theta$ (rad)")
     ax.set_title("Fig. 6: orientation (dashed: Jeffery, eq. 25)")
-    fig.tight_layout(); fig.savefig(root / "fig6_theta.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig6_theta.png")
 
     measured = {float(k.split("=")[1]): full_rotation_period(r.particles[0]["t"], r.particles[0]["theta"])
                 for k, r in runs.items()}
@@ -71,12 +67,12 @@ def main() -> None:
     ax.plot(list(measured), list(measured.values()), "o", label="bpf, φ = 7.07 %")
     ax.set_xlabel(r"$a_s$"); ax.set_ylabel("period of a full rotation"); ax.legend()
     ax.set_title("Fig. 7: rotation period")
-    fig.tight_layout(); fig.savefig(root / "fig7_period.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig7_period.png")
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     plot_series(ax, shown, "sigma_xy", r"$\langle\sigma_{xy}\rangle$")
     ax.set_title("Fig. 8: bulk shear stress")
-    fig.tight_layout(); fig.savefig(root / "fig8_stress.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig8_stress.png")
 
     with open(root / "periods.csv", "w") as f:
         f.write("aspect_ratio,period,jeffery_period,relative_difference,mean_sigma_xy\n")

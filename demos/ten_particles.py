@@ -10,7 +10,6 @@ Writes out/ten_particles[_quick][_repulsion]/{ellipses,disks}/ and fig12_initial
 fig14_stress.png, fig15_shear_rate.png.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,11 +18,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.batch import run_cases  # noqa: E402
+from bpf.batch import demo_parser, run_cases  # noqa: E402
 from bpf.frame import Frame  # noqa: E402
 from bpf.particles import Ellipse, jeffery_theta  # noqa: E402
 from bpf.placement import random_configuration  # noqa: E402
-from bpf.plot import draw_configuration, load_run, plot_series, shear_rate_field  # noqa: E402
+from bpf.plot import save, draw_configuration, load_run, plot_series, shear_rate_field  # noqa: E402
 
 SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
@@ -41,10 +40,7 @@ def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False) -> dic
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
+    ap = demo_parser(__doc__)
     ap.add_argument("--repulsion", action="store_true", help="enable the short-range repulsion ([repulsion])")
     args = ap.parse_args()
     root = Path("out") / (("ten_particles_quick" if args.quick else "ten_particles") + ("_repulsion" if args.repulsion else ""))
@@ -58,7 +54,7 @@ def main() -> None:
         draw_configuration(ax, run, 0, color="C0" if name == "ellipses" else "C1")
         ax.set_title(f"{name}, t = 0", fontsize="small")
     fig.suptitle("Fig. 12: initial configurations, φ = 31.41 %", fontsize="small")
-    fig.tight_layout(); fig.savefig(root / "fig12_initial.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig12_initial.png")
 
     if "ellipses" in runs:
         run = runs["ellipses"]
@@ -70,12 +66,12 @@ def main() -> None:
         ax.plot(t, np.mod(jeffery_theta(t, 4.0, 1.0) + np.pi / 2, np.pi) - np.pi / 2, "k--", label="Jeffery a_s = 4")
         ax.set_xlabel("t"); ax.set_ylabel(r"$\Theta$ (mod π)"); ax.legend(fontsize="small")
         ax.set_title("Fig. 13: orientations of the ten ellipses")
-        fig.tight_layout(); fig.savefig(root / "fig13_theta.png", dpi=120); plt.close(fig)
+        save(fig, root / "fig13_theta.png")
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     plot_series(ax, runs, "sigma_xy", r"$\langle\sigma_{xy}\rangle$")
     ax.set_title("Fig. 14: bulk shear stress")
-    fig.tight_layout(); fig.savefig(root / "fig14_stress.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig14_stress.png")
 
     if "ellipses" in runs:
         run = runs["ellipses"]
@@ -88,7 +84,7 @@ def main() -> None:
             draw_configuration(ax, run, step, color="none")
             ax.set_title(f"{label} ⟨σxy⟩: t = {step * run.case['time']['dt']:g}", fontsize="small")
             fig.colorbar(mesh, ax=ax, shrink=0.8, label=r"$\sqrt{2D:D}$")
-        fig.tight_layout(); fig.savefig(root / "fig15_shear_rate.png", dpi=120); plt.close(fig)
+        save(fig, root / "fig15_shear_rate.png")
     for name, run in runs.items():
         print(f"{name:>9}: {len(run.bulk['t'])} steps, mean <sigma_xy> = {np.mean(run.bulk['sigma_xy']):.4f}")
     print(f"outputs and figures in {root}")

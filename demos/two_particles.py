@@ -10,7 +10,6 @@ Run:  docker/run python3 demos/two_particles.py [--quick]
 Writes out/two_particles[_quick]/<case>/ and fig10_configurations.png, fig11_stress.png.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,8 +18,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.batch import run_cases  # noqa: E402
-from bpf.plot import draw_configuration, load_run, plot_series  # noqa: E402
+from bpf.batch import demo_parser, run_cases  # noqa: E402
+from bpf.plot import save, draw_configuration, load_run, plot_series  # noqa: E402
 
 P1, P2 = (0.2, 0.56), (0.8, 0.44)
 ELLIPSE, DISK = [0.15, 0.0375], [0.075, 0.075]
@@ -36,10 +35,7 @@ def case(axes, theta2: float, nx: int, dt: float, t_end: float) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
+    ap = demo_parser(__doc__)
     args = ap.parse_args()
     root = Path("out") / ("two_particles_quick" if args.quick else "two_particles")
     nx, dt, t_end = (16, 0.1, 1.0) if args.quick else (48, 0.02, 10.0)
@@ -58,12 +54,12 @@ def main() -> None:
             draw_configuration(axes[i, j], run, min(int(round(t / dt)), last))
         axes[0, j].set_title(f"{name.replace('theta2', 'Θ2')}\nt = 0", fontsize="small")
     fig.suptitle("Fig. 10: configurations (P1 above, P2 below the centre)", fontsize="small")
-    fig.tight_layout(); fig.savefig(root / "fig10_configurations.png", dpi=110); plt.close(fig)
+    save(fig, root / "fig10_configurations.png")
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
     plot_series(ax, runs, "sigma_xy", r"$\langle\sigma_{xy}\rangle$")
     ax.set_title("Fig. 11: bulk shear stress, a_s = 4 and disks at φ = 3.53 %")
-    fig.tight_layout(); fig.savefig(root / "fig11_stress.png", dpi=120); plt.close(fig)
+    save(fig, root / "fig11_stress.png")
     for name, run in runs.items():
         print(f"{name:>14}: mean <sigma_xy> = {np.mean(run.bulk['sigma_xy']):.5f}, "
               f"min at t = {run.bulk['t'][np.argmin(run.bulk['sigma_xy'])]:.2f}")
