@@ -170,13 +170,16 @@ class Simulation:
         ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
         k = start
+        k, good = start, (start, state.to_arrays())  # the last state a restart can resume from
+        written = start - 1  # the last step whose rows are on disk
         with StopSignals() as stop:
             try:
                 self.check_overlap(start * self.dt)
                 for k in range(start, self.steps + 1):
                     t = k * self.dt
+                    good = (k, state.to_arrays())
                     if k % ck_every == 0 or k == start:
-                        self._checkpoint(checkpoint, k)
+                        self._checkpoint(checkpoint, *good)
                     sol = self.solve(t)
                     st = sol.stress
                     diss = self.problem.dissipation(sol.u)
@@ -189,6 +192,7 @@ class Simulation:
                         rig = sol.rigid
                         parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0],
                                       rig[i, 1], rig[i, 2], state.crossings[i]] for i in range(len(self.particles))])
+                    written = k
                     if fields is not None and k % every == 0:
                         fields.write(t, sol.u, sol.p)
                     if bar:
@@ -199,15 +203,18 @@ class Simulation:
                         state.advance(sol.rigid[:, :2], sol.rigid[:, 2], self.dt)
                         state.wrap(frame, frame.shift(t + self.dt))
                     if stop.requested(comm):
-                        self._checkpoint(checkpoint, k + 1)
+                        self._checkpoint(checkpoint, k + 1, state.to_arrays())
                         raise Interrupted(f"stopped by {stop.name} after step {k}; "
                                           f"continue with: python3 -m bpf run --restart {out}")
                     if len(self.particles):
-                        self.check_overlap(t + self.dt)
+                        self.check_overlap(t + self.dt)  # before the next solve: stop ahead of the overlap
             except (SolverError, OverlapError) as err:
-                self._checkpoint(checkpoint, k)
-                raise type(err)(f"{err} (step {k}, t = {k * self.dt:g}); the series up to step "
-                                f"{k - 1} and a checkpoint at step {k} are in {out}") from err
+                # resume from the last good state: the one the failing solve started from, or the
+                # one before the advance that would overlap (its row is rewritten on restart)
+                self._checkpoint(checkpoint, *good)
+                where = f"after step {k}" if written == k else f"at step {k}, t = {k * self.dt:g}"
+                raise type(err)(f"{err} ({where}); the series up to step {written} and a checkpoint "
+                                f"at step {good[0]} are in {out}") from err
             finally:
                 bulk.close()
                 if parts is not None:
@@ -217,9 +224,10 @@ class Simulation:
         summary = self._summary(out, time.monotonic() - wall, start)
         return summary
 
-    def _checkpoint(self, path: Path, step: int) -> None:
+    def _checkpoint(self, path: Path, step: int, arrays: dict[str, np.ndarray]) -> None:
+        """Write the state ``arrays`` (``Kinematics.to_arrays``) as the restart point of ``step``."""
         if self.comm.rank == 0:
-            save_checkpoint(path, step=np.array(step), **self.particles.state.to_arrays())
+            save_checkpoint(path, step=np.array(step), **arrays)
 
     def _restore(self, path: Path) -> int:
         if not path.exists():

@@ -1,0 +1,102 @@
+"""Error paths: each stops with a clear message, keeps what was written, leaves a checkpoint."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import COMM
+
+import bpf.problem
+from bpf.case import CaseError, validate
+from bpf.frame import Frame
+from bpf.io import read_series
+from bpf.problem import FrameProblem
+from bpf.simulation import OverlapError, Simulation
+from bpf.system import SolverError
+
+pytestmark = pytest.mark.serial_only
+
+BASE = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+        "mesh": {"nx": 12, "ny": 12}, "time": {"dt": 0.05, "t_end": 1.0}}
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"frame": {"length": "1"}}, "frame.length must be a number, got '1'"),
+    ({"frame": {"height": -1.0}}, "frame.height must be positive, got -1.0"),
+    ({"time": {"dt": 0.0}}, "time.dt must be positive, got 0.0"),
+    ({"mesh": {"nx": 12.5}}, "mesh.nx must be an integer, got 12.5"),
+    ({"solver": {"ordering": "metiss"}}, "solver.ordering must be one of auto, amd, amf, scotch, pord, metis, qamd, got 'metiss' (did you mean 'metis'?)"),
+    ({"colocation": {}}, "unknown section [colocation] (did you mean 'collocation'?)"),
+    ({"particle": [{"center": [0.5], "semi_axes": [0.1, 0.1]}]}, "particle[0].center must be a list of two numbers"),
+    ({"particle": [{"center": [0.5, 0.5], "semi_axes": [0.1, 0.2]}]}, "must be [major, minor] with major >= minor"),
+    ({"particle": [{"centre": [0.5, 0.5], "semi_axes": [0.1, 0.1]}]}, "unknown key particle[0].centre (did you mean 'center'?)"),
+    ({"output": {"average_window": [3.0, 1.0]}}, "output.average_window must be [t0, t1] with t0 <= t1"),
+])
+def test_case_errors_name_the_key(change, message):
+    raw = {k: dict(v) for k, v in BASE.items()}
+    for section, value in change.items():
+        if isinstance(value, dict) and section in raw:
+            raw[section].update(value)
+        else:
+            raw[section] = value
+    with pytest.raises(CaseError) as err:
+        validate(raw)
+    assert message in str(err.value)
+
+
+def test_overlap_during_a_run_stops_with_the_pair_the_time_and_a_checkpoint(tmp_path, monkeypatch):
+    """Resolved Stokes flow keeps approaching particles apart, so the particles are driven
+    together by overriding their solved velocities (the detection and the stop are the real ones)."""
+    case = validate(BASE | {"time": {"dt": 0.1, "t_end": 10.0},
+                            "particle": [{"center": [0.3, 0.5], "semi_axes": [0.1, 0.1]},
+                                         {"center": [0.7, 0.5], "semi_axes": [0.1, 0.1]}]})
+    sim = Simulation(case, COMM)
+    real = sim.problem.solve
+
+    def driven(*args, **kw):
+        sol = real(*args, **kw)
+        sol.rigid[:, 0] = [0.5, -0.5]  # closing at 1 per unit time: contact after t = 0.2
+        return sol
+
+    monkeypatch.setattr(sim.problem, "solve", driven)
+    with pytest.raises(OverlapError, match=r"particles 0 and 1 overlap at t = 0.3 \(gap -0.0996\).*"
+                       r"\(after step 2\); the series up to step 2 and a checkpoint at step 2"):
+        sim.run(tmp_path, progress=False)
+    rows = read_series(tmp_path / "bulk.csv")
+    assert list(rows["step"]) == [0, 1, 2] and np.all(rows["min_gap"] > 0)
+    # the checkpoint is the state of step 2 (before the advance that overlaps): a restart with a
+    # smaller time step or with repulsion resumes there
+    ck = np.load(tmp_path / "checkpoint.npz")
+    assert int(ck["step"]) == 2
+    assert ck["X"][1, 0] - ck["X"][0, 0] == pytest.approx(0.4 - 2 * 0.1, abs=1e-9)
+
+
+def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monkeypatch):
+    case = validate(BASE | {"particle": [{"center": [0.5, 0.5], "semi_axes": [0.2, 0.05]}]})
+    sim = Simulation(case, COMM)
+    real = bpf.problem.solve_nest
+    calls = {"n": 0}
+
+    def failing(*args, **kw):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234")
+        return real(*args, **kw)
+
+    monkeypatch.setattr(bpf.problem, "solve_nest", failing)
+    with pytest.raises(SolverError, match=r"INFOG\(1\) = -9.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
+        sim.run(tmp_path, progress=False)
+    assert list(read_series(tmp_path / "bulk.csv")["step"]) == [0, 1, 2]
+    assert len(read_series(tmp_path / "particles.csv")["step"]) == 3
+    assert int(np.load(tmp_path / "checkpoint.npz")["step"]) == 3
+    monkeypatch.setattr(bpf.problem, "solve_nest", real)
+    sim2 = Simulation(case, COMM)
+    sim2.run(tmp_path, progress=False, restart=True)  # and the run can be continued
+    assert list(read_series(tmp_path / "bulk.csv")["step"]) == list(range(21))
+
+
+def test_non_finite_data_is_a_solver_error_not_nans():
+    problem = FrameProblem(COMM, Frame(1.0, 1.0, 1.0, 1.0), 4, 4)
+    problem.rhs_u[:] = np.nan
+    with pytest.raises(SolverError, match="non-finite"):
+        problem.solve(0.1)
