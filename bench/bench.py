@@ -128,12 +128,13 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int) -> dic
             mumps = tm["analysis"] + tm["factorisation"] + tm["mumps_solve"]
             rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
                          step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare, mumps])
+            last = (sol.stress.sigma_xy, float(sol.rigid[0, 2]) if len(sol.rigid) else 0.0)
     r = np.median(np.array(rows), axis=0)
     return {"case": name, "ranks": COMM.size, "nx": nx, "particles": len(parts),
             "unknowns": sim.problem.num_dofs + 2 * sum(sim.particles.counts) + 3 * len(parts),
             "step_s": r[0], "blocks_s": r[1], "convert_s": r[2], "analysis_s": r[3], "factorisation_s": r[4],
             "solve_s": r[5], "python_overhead_s": r[6], "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7],
-            "peak_memory_mb": peak_mb()}
+            "peak_memory_mb": peak_mb(), "sigma_xy_last": last[0], "omega0_last": last[1]}
 
 
 def soak(steps: int) -> None:

@@ -5,8 +5,13 @@ Ten a_s = 4 ellipses (semi-axes 0.2 and 0.05, φ = 31.41 %) and ten disks of the
 (numpy default_rng(20051127); each particle accepted when its gap to all others and to all
 periodic images is at least 0.02).
 
-Run:  docker/run python3 demos/ten_particles.py [--quick] [--repulsion] [--plot-only]
-Writes out/ten_particles[_quick][_repulsion]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
+By default the short-range repulsion of bpf.contact is on (range one element, stiffness 100):
+without it (``--no-repulsion``, the paper's setting) the rigid rings, which do not resolve
+lubrication at nx = 64, let two disks close their gap by 1e-4 per step until they overlap
+(at t = 2.52 with this seed), and the run stops there.
+
+Run:  docker/run python3 demos/ten_particles.py [--quick] [--no-repulsion] [--plot-only]
+Writes out/ten_particles[_quick][_no_repulsion]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
 fig14_stress.png, fig15_shear_rate.png.
 """
 
@@ -41,9 +46,10 @@ def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False) -> dic
 
 def main() -> None:
     ap = demo_parser(__doc__)
-    ap.add_argument("--repulsion", action="store_true", help="enable the short-range repulsion ([repulsion])")
+    ap.add_argument("--no-repulsion", dest="repulsion", action="store_false",
+                    help="run without the short-range repulsion, as the paper did (the disks then overlap)")
     args = ap.parse_args()
-    root = Path("out") / (("ten_particles_quick" if args.quick else "ten_particles") + ("_repulsion" if args.repulsion else ""))
+    root = Path("out") / (("ten_particles_quick" if args.quick else "ten_particles") + ("" if args.repulsion else "_no_repulsion"))
     nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
     cases = {name: case(axes, nx, dt, t_end, args.repulsion) for name, axes in SHAPES.items()}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers)

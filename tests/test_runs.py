@@ -106,14 +106,14 @@ TEN = ["fig12_initial.png", "fig13_theta.png", "fig14_stress.png", "fig15_shear_
     ("single_particle", [], ["fig5_omega.png", "fig6_theta.png", "fig7_period.png", "fig8_stress.png"]),
     ("two_particles", [], ["fig10_configurations.png", "fig11_stress.png"]),
     ("ten_particles", [], TEN),
-    ("ten_particles", ["--repulsion"], TEN),
+    ("ten_particles", ["--no-repulsion"], TEN),
 ])
 def test_demo_quick(tmp_path, demo, extra, figures):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     r = subprocess.run([sys.executable, str(ROOT / "demos" / f"{demo}.py"), "--quick", *extra], cwd=tmp_path,
                        capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    name = f"{demo}_quick" + ("_repulsion" if extra else "")
+    name = f"{demo}_quick" + ("_no_repulsion" if extra else "")
     folder = tmp_path / "out" / name
     assert f"outputs and figures in out/{name}" in r.stdout
     for name in figures:
