@@ -47,7 +47,8 @@ def bpf(*args, **kw):
     return subprocess.run([sys.executable, "-m", "bpf", *args], capture_output=True, text=True, **kw)
 
 
-def test_sigterm_then_restart_reproduces_the_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
     case = tmp_path / "case.toml"
     case.write_text(CASE)
     full = bpf("run", str(case), "--out", str(tmp_path / "full"), "--quiet")
@@ -61,10 +62,10 @@ def test_sigterm_then_restart_reproduces_the_uninterrupted_run(tmp_path):
         if (out / "bulk.csv").exists() and len((out / "bulk.csv").read_text().splitlines()) > 12:
             break
         time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "stopped by SIGTERM" in err and "--restart" in err
+    assert f"stopped by {sig.name}" in err and "--restart" in err and "Traceback" not in err
     cut_rows = len(read_series(out / "bulk.csv")["step"])
     assert 10 < cut_rows < 81  # interrupted, with its series flushed
 
