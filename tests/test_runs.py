@@ -88,6 +88,18 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
     assert s_full["average_window"] == [1.0, 4.0]
 
 
+def test_fields_for_paraview(tmp_path):
+    """fields_every = 2: velocity (Q2) and pressure / shear rate (DG1) written as VTX (.bp) folders."""
+    case = tmp_path / "case.toml"
+    case.write_text(CASE.replace("t_end = 4.0", "t_end = 0.15").replace("checkpoint_every = 3",
+                                                                          "checkpoint_every = 3\nfields_every = 2"))
+    r = bpf("run", str(case), "--out", str(tmp_path / "f"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    for name in ("velocity.bp", "pressure_shear_rate.bp"):
+        folder = tmp_path / "f" / "fields" / name
+        assert (folder / "md.idx").exists() and sum(p.stat().st_size for p in folder.iterdir()) > 10000
+
+
 def test_plot_writes_the_standard_figures(tmp_path):
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("t_end = 4.0", "t_end = 0.3"))
