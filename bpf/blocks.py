@@ -49,15 +49,10 @@ def transpose(mat: PETSc.Mat) -> PETSc.Mat:
     return out
 
 
-def velocity_layout(V: fem.FunctionSpace) -> tuple[int, int]:
-    """(local, global) sizes of the velocity block."""
-    imap, bs = V.dofmap.index_map, V.dofmap.index_map_bs
-    return imap.size_local * bs, imap.size_global * bs
-
-
 def space_layout(W: fem.FunctionSpace) -> tuple[int, int]:
-    """(local, global) sizes of any dolfinx space's block."""
-    return velocity_layout(W)
+    """(local, global) sizes of a dolfinx space's block (blocked dofs counted one by one)."""
+    imap, bs = W.dofmap.index_map, W.dofmap.index_map_bs
+    return imap.size_local * bs, imap.size_global * bs
 
 
 def owned_nodes(V: fem.FunctionSpace) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,6 @@ from mpi4py import MPI
 import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
-from dolfinx.fem.petsc import assemble_vector
 
 from .pointeval import PointEvaluator
 
@@ -21,11 +20,14 @@ from .pointeval import PointEvaluator
 def gauge_blocks(
     V: fem.FunctionSpace,
     Q: fem.FunctionSpace,
-    q_mass: fem.Form,
+    p_mass: np.ndarray,
     evaluator: PointEvaluator,
     point: np.ndarray,
 ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """Rows [u_x(x_c), u_y(x_c), ∫_{K_c} p] as a velocity block and a pressure block (3 rows each)."""
+    """Rows [u_x(x_c), u_y(x_c), ∫_{K_c} p] as a velocity block and a pressure block (3 rows each).
+
+    ``p_mass`` holds ∫ q dA for the owned pressure dofs (DPC dofs belong to one cell each).
+    """
     comm: MPI.Comm = V.mesh.comm
     point = np.asarray(point, dtype=float).reshape(1, 2)
     rows = evaluator.rows(point)
@@ -39,14 +41,8 @@ def gauge_blocks(
     payload = None
     if rows.owner[0] == comm.rank:
         cell = evaluator.locate(point)[0]
-        mass = assemble_vector(q_mass)
         local = Q.dofmap.list[cell]
-        values_p = mass.array[local].copy()
-        mass.destroy()
-        imap = Q.dofmap.index_map
-        payload = (imap.local_to_global(local.astype(np.int32)), values_p)
-    else:
-        assemble_vector(q_mass).destroy()  # collective
+        payload = (Q.dofmap.index_map.local_to_global(local.astype(np.int32)), p_mass[local].copy())
     dofs, values_p = comm.bcast(payload, root=int(rows.owner[0]))
     n_p = Q.dofmap.index_map.size_global
     pre = sp.csr_matrix((values_p, (np.full(len(dofs), 2), dofs)), shape=(3, n_p))

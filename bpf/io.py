@@ -25,16 +25,11 @@ class CsvSeries:
         self.comm, self.header = comm, list(header)
         self._file: IO[str] | None = None
         if comm.rank == 0:
-            if resume_at is None:
-                self._file = open(path, "w", newline="")
-                self._writer = csv.writer(self._file)
-                self._writer.writerow(self.header)
-            else:
-                kept = truncated_rows(path, resume_at)
-                self._file = open(path, "w", newline="")
-                self._writer = csv.writer(self._file)
-                self._writer.writerow(self.header)
-                self._writer.writerows(kept)
+            kept = [] if resume_at is None else truncated_rows(path, resume_at)
+            self._file = open(path, "w", newline="")
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(self.header)
+            self._writer.writerows(kept)
             self._file.flush()
 
     def write(self, rows: Sequence[Sequence[object]]) -> None:

@@ -86,8 +86,15 @@ class FrameProblem:
         self.Ch = petsc_aij(h_csr, self.layout_h, self.layout_u, comm)
         self.ChT = transpose(self.Ch)
 
+        mass = assemble_vector(self.forms.q_mass)
+        self._p_mass = mass.array[: self.layout_p[0]].copy()  # ∫ q dA; DPC: no shared dofs
+        mass.destroy()
+        one = fem.Function(Q)
+        one.interpolate(lambda x: np.ones(x.shape[1]))
+        self._p_one = one.x.array.copy()  # coefficients of the constant pressure 1
+
         self.gauge_point = frame.center
-        gu, gp = gauge_blocks(V, Q, self.forms.q_mass, self.evaluator, self.gauge_point)
+        gu, gp = gauge_blocks(V, Q, self._p_mass, self.evaluator, self.gauge_point)
         self.layout_g = self._layout(3)
         self.Gu = petsc_aij(gu, self.layout_g, self.layout_u, comm)
         self.Gp = petsc_aij(gp, self.layout_g, self.layout_p, comm)
@@ -158,17 +165,10 @@ class FrameProblem:
         rigid = multipliers.get("r", np.zeros(0)).reshape(-1, 3)
         timings["total"] = time.perf_counter() - t0
         self.last_timings = timings
-        return Solution(float(np.mod(shift, self.frame.length)), u, p, multipliers, rigid, stress, mortar)
+        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar)
 
     def _zero_mean(self, p: fem.Function) -> float:
         """Shift the pressure to zero frame mean (the solve fixes it on one cell only)."""
-        if not hasattr(self, "_p_mass"):
-            mass = assemble_vector(self.forms.q_mass)
-            self._p_mass = mass.array[: self.layout_p[0]].copy()  # DPC: no shared dofs
-            mass.destroy()
-            one = fem.Function(self.Q)
-            one.interpolate(lambda x: np.ones(x.shape[1]))
-            self._p_one = one.x.array.copy()
         n = self.layout_p[0]
         mean = self.comm.allreduce(float(self._p_mass @ p.x.array[:n]), op=MPI.SUM) / self.frame.area
         p.x.array[:] -= mean * self._p_one

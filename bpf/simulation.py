@@ -100,16 +100,17 @@ class Simulation:
         self.warnings = resolution_warnings(case, self.frame, self.problem.h)
         rep = case["repulsion"]
         self.repulsion = Repulsion(rep["stiffness"], rep["range"] * self.problem.h) if rep["enabled"] else None
-        self._contacts_cache: tuple[float, Any] | None = None
+        self._contacts_cache: tuple[tuple, Any] | None = None
 
     def contacts(self, t: float):
         """Near contacts and the smallest gap at time t for the current particle state (cached
-        until the state advances)."""
-        if self._contacts_cache is None or self._contacts_cache[0] != t:
-            p = self.particles
+        while neither t nor the state changes: the overlap check and the solve share one search)."""
+        p = self.particles
+        key = (t, p.state.X.tobytes(), p.state.theta.tobytes())
+        if self._contacts_cache is None or self._contacts_cache[0] != key:
             reach = self.repulsion.range if self.repulsion else 0.0
             found = near_contacts(self.frame, self.frame.shift(t), p.shapes, p.state.X, p.state.theta, reach)
-            self._contacts_cache = (t, found)
+            self._contacts_cache = (key, found)
         return self._contacts_cache[1]
 
     def check_overlap(self, t: float) -> float:

@@ -44,9 +44,6 @@ class NestSystem:
     fields: list[Field]
     blocks: dict[tuple[str, str], PETSc.Mat] = field(default_factory=dict)
 
-    def index(self, name: str) -> int:
-        return [f.name for f in self.fields].index(name)
-
     def set(self, row: str, col: str, mat: PETSc.Mat) -> None:
         self.blocks[(row, col)] = mat
 
