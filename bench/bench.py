@@ -8,9 +8,12 @@ very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation 
 reports the ratio full step / bare MUMPS. Peak memory is the maximum resident set size.
 
 Configurations: the ten-particle demo case on nx = 32, 64, 128, and 1, 10, 50 particles at
-nx = 64. Output: a table on stdout and a CSV (default bench/results.csv) to compare runs.
+nx = 64. Step times are means over the timed steps, so the occasional re-analysis of the
+superset sparsity pattern (solver.reuse_pattern) is part of them; ``--reuse both`` runs each
+configuration without and with it and prints the speed-up and the extra fill (factor entries).
+Output: a table on stdout and a CSV (default bench/results.csv) to compare runs.
 
-Run:  docker/run python3 bench/bench.py [--steps 5] [--only ten64] [--csv FILE]
+Run:  docker/run python3 bench/bench.py [--steps 20] [--only ten64] [--reuse both] [--csv FILE]
       docker/run mpirun -n 2 python3 bench/bench.py --only ten128
       docker/run python3 bench/bench.py --soak 500      (memory over 500 steps)
 """
@@ -103,8 +106,10 @@ def current_mb() -> float:
     return COMM.allreduce(pages * resource.getpagesize() / 2**20, op=MPI.SUM)
 
 
-def bench(name: str, nx: int, parts: list[dict], size: float, steps: int) -> dict:
-    sim = Simulation(case(nx, parts, size=size), COMM)
+def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse: bool) -> dict:
+    c = case(nx, parts, size=size)
+    c["solver"]["reuse_pattern"] = reuse
+    sim = Simulation(c, COMM)
     problem = sim.problem
     problem.keep_matrix = True
     state, frame = sim.particles.state, sim.frame
@@ -127,14 +132,19 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int) -> dic
         if k:
             mumps = tm["analysis"] + tm["factorisation"] + tm["mumps_solve"]
             rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
-                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare, mumps])
+                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare, mumps,
+                         float(problem.reanalysed), tm["factor_entries"]])
             last = (sol.stress.sigma_xy, float(sol.rigid[0, 2]) if len(sol.rigid) else 0.0)
-    r = np.median(np.array(rows), axis=0)
+    rows = np.array(rows)
+    r = rows.mean(axis=0)  # means: a re-analysis every few steps is part of the cost of a step
     return {"case": name, "ranks": COMM.size, "nx": nx, "particles": len(parts),
             "unknowns": sim.problem.num_dofs + 2 * sum(sim.particles.counts) + 3 * len(parts),
-            "step_s": r[0], "blocks_s": r[1], "convert_s": r[2], "analysis_s": r[3], "factorisation_s": r[4],
-            "solve_s": r[5], "python_overhead_s": r[6], "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7],
-            "peak_memory_mb": peak_mb(), "sigma_xy_last": last[0], "omega0_last": last[1]}
+            "reuse_pattern": reuse, "steps": steps,
+            "step_s": r[0], "step_median_s": float(np.median(rows[:, 0])), "blocks_s": r[1], "convert_s": r[2],
+            "analysis_s": r[3], "factorisation_s": r[4], "solve_s": r[5], "python_overhead_s": r[6],
+            "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[9],
+            "factor_entries": int(r[10]), "peak_memory_mb": peak_mb(),
+            "sigma_xy_last": last[0], "omega0_last": last[1]}
 
 
 def soak(steps: int) -> None:
@@ -155,12 +165,14 @@ def soak(steps: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--only", nargs="*", help="configurations to run (default: all)")
     ap.add_argument("--csv", type=Path, default=Path("bench/results.csv"))
     ap.add_argument("--soak", type=int, default=0, help="run N steps and report memory instead")
     ap.add_argument("--ordering", default="auto", help="MUMPS ordering (as [solver] ordering)")
     ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
+    ap.add_argument("--reuse", choices=("on", "off", "both"), default="on",
+                    help="superset sparsity pattern (numeric-only refactorisation): on, off, or both in one run")
     args = ap.parse_args()
     PETSc.Log.begin()
     if args.soak:
@@ -172,20 +184,32 @@ def main() -> None:
         if (args.only and name not in args.only) or (not args.only and name == "hundred192"):
             continue
         nx, parts, size = make()
-        results.append(bench(name, nx, parts, size, args.steps))
-        results[-1].update(ordering=args.ordering, blr_tolerance=args.blr)
-        if COMM.rank == 0:
-            r = results[-1]
-            print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
-                  f"step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} convert={r['convert_s']:.3f} "
-                  f"analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} solve={r['solve_s']:.3f} "
-                  f"python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
-                  f"ratio={r['step_over_bare']:.3f} peak={r['peak_memory_mb']:.0f}MB", flush=True)
+        for reuse in {"on": (True,), "off": (False,), "both": (False, True)}[args.reuse]:
+            results.append(bench(name, nx, parts, size, args.steps, reuse))
+            results[-1].update(ordering=args.ordering, blr_tolerance=args.blr)
+            if COMM.rank == 0:
+                r = results[-1]
+                print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
+                      f"reuse={'on ' if reuse else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
+                      f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
+                      f"solve={r['solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
+                      f"ratio={r['step_over_bare']:.3f} reanalysed={r['reanalysed_fraction']:.2f} "
+                      f"factor_entries={r['factor_entries']} peak={r['peak_memory_mb']:.0f}MB", flush=True)
+        if COMM.rank == 0 and args.reuse == "both":
+            off, on = results[-2], results[-1]
+            print(f"{name:>8} superset pattern: step {off['step_s'] / on['step_s']:.2f}x faster, "
+                  f"factor entries {on['factor_entries'] / off['factor_entries']:.3f}x", flush=True)
     if COMM.rank == 0 and results:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
+        fieldnames = ["date", "machine"] + list(results[0])
+        if args.csv.exists():
+            with open(args.csv) as f:
+                header = f.readline().strip().split(",")
+            if header != fieldnames:  # an older layout: keep it aside, start a new file
+                args.csv.rename(args.csv.with_name(args.csv.stem + "_" + time.strftime("%Y%m%d%H%M%S") + ".csv"))
         new = not args.csv.exists()
         with open(args.csv, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=["date", "machine"] + list(results[0]))
+            w = csv.DictWriter(f, fieldnames=fieldnames)
             if new:
                 w.writeheader()
             for r in results:

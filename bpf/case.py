@@ -40,6 +40,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "symmetric": (bool, False, "MUMPS LDLᵀ (true) or LU (false)"),
         "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd"),
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
+        "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),
+        "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),
     },
     "collocation": {
         "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),
@@ -140,6 +142,8 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
         errors.append(f"time.t_end must be non-negative, got {t_end!r}")
     if isinstance(case["output"].get("fields_every"), int) and case["output"]["fields_every"] < 0:
         errors.append("output.fields_every must be >= 0")
+    if isinstance(case["solver"].get("lookahead"), int) and case["solver"]["lookahead"] < 0:
+        errors.append(f"solver.lookahead must be >= 0, got {case['solver']['lookahead']}")
     if isinstance(case["output"].get("checkpoint_every"), int) and case["output"]["checkpoint_every"] < 1:
         errors.append("output.checkpoint_every must be >= 1")
     window = case["output"].get("average_window")

@@ -76,13 +76,12 @@ class PointEvaluator:
             J = np.einsum("dpi,pij->pjd", tab[1:, :, :, 0], nodes)
             dX = np.linalg.solve(J, (points - x)[:, :, None])[:, :, 0]
             X += dX
-            if np.max(np.abs(dX), initial=0.0) < 1e-14:
+            if np.max(np.abs(dX), initial=0.0) < 1e-12:  # affine cells: one step; round-off stalls near 1e-14
                 break
         return X
 
-    def rows(self, points: np.ndarray) -> PointRows:
-        """Basis rows at ``points`` (the same array on every rank), replicated on every rank."""
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
+    def _owners(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local cells and the evaluating (lowest owning) rank of every point."""
         comm = self.comm
         cells = self.locate(points)
         claim = np.where(cells >= 0, comm.rank, comm.size).astype(np.int32)
@@ -91,6 +90,23 @@ class PointEvaluator:
         if np.any(owner == comm.size):
             bad = points[owner == comm.size]
             raise ValueError(f"points outside the mesh: {bad[:5].tolist()}")
+        return cells, owner
+
+    def nodes(self, points: np.ndarray) -> np.ndarray:
+        """Global nodes of the cell containing each point (replicated on every rank); no tabulation."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        cells, owner = self._owners(points)
+        mine = np.flatnonzero(owner == self.comm.rank)
+        out = np.empty((len(points), self._cell_nodes.shape[1]), dtype=np.int64)
+        for idx, n in self.comm.allgather((mine, self._cell_nodes[cells[mine]])):
+            out[idx] = n
+        return out
+
+    def rows(self, points: np.ndarray) -> PointRows:
+        """Basis rows at ``points`` (the same array on every rank), replicated on every rank."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        comm = self.comm
+        cells, owner = self._owners(points)
         mine = np.flatnonzero(owner == comm.rank)
         X = self.pull_back(points[mine], cells[mine])
         ndofs = self._cell_nodes.shape[1]

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 from mpi4py import MPI
 
 import numpy as np
+import scipy.sparse as sp
 import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
@@ -28,7 +29,8 @@ from .periodic import horizontal_periodicity
 from .pointeval import PointEvaluator
 from .rigid import RingBlocks
 from .stress import BulkStress, bulk_stress
-from .system import Field, MumpsOptions, NestSystem, solve_nest
+from .pattern import RowWriter, Transposed, embed, union_pattern
+from .system import Field, MumpsOptions, MumpsSolver, NestSystem, SolverError, field_rhs, field_solution
 
 
 @dataclass
@@ -55,11 +57,15 @@ class FrameProblem:
         ny: int,
         body_force: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None,
         mumps: MumpsOptions | None = None,
+        reuse_pattern: bool = True,
     ):
         self.comm, self.frame = comm, frame
         self.nx, self.ny = int(nx), int(ny)
         self.mumps = mumps or MumpsOptions()
         self.keep_matrix = False  # benchmarks: keep a copy of each assembled AIJ and right-hand side
+        self.reuse_pattern = reuse_pattern
+        self._kept: Assembled | None = None
+        self.reanalysed = True  # whether the last solve ran a MUMPS analysis
         self.mesh, self.facet_tags = create_frame_mesh(comm, frame, nx, ny)
         self.h = min(frame.length / nx, frame.height / ny)
         force = body_force(ufl.SpatialCoordinate(self.mesh)) if body_force else None
@@ -115,39 +121,64 @@ class FrameProblem:
         return np.concatenate(self.comm.allgather(local))
 
     def solve(self, shift: float, rings: RingBlocks | None = None, loads: np.ndarray | None = None,
-              extra_stress: np.ndarray | None = None) -> Solution:
+              extra_stress: np.ndarray | None = None,
+              lookahead: Callable[[], Sequence[tuple[float, RingBlocks | None]]] | None = None) -> Solution:
         """Solve the instantaneous problem at sliding shift Δ (and with the given rigid rings).
 
         ``loads`` (N, 3): external forces/torques on the particles; ``extra_stress``: their
-        contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.contact).
+        contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.contact). With ``reuse_pattern``,
+        ``lookahead()`` gives the (shift, rings) of the coming steps, whose entries the superset
+        pattern built at a re-analysis then covers (bpf.pattern).
         """
         comm = self.comm
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
         mortar = self.sliding.assemble(shift)
-        Cv = petsc_aij(mortar.matrix, self.layout_v, self.layout_u, comm)
-        CvT = transpose(Cv)
         fields = [Field("u", *self.layout_u), Field("p", *self.layout_p),
                   Field("h", *self.layout_h), Field("v", *self.layout_v), Field("g", *self.layout_g)]
-        system = NestSystem(comm, fields)
-        for r, c, M in (("u", "u", self.A), ("u", "p", self.Bt), ("p", "u", self.B),
-                        ("h", "u", self.Ch), ("u", "h", self.ChT), ("v", "u", Cv), ("u", "v", CvT),
-                        ("g", "u", self.Gu), ("u", "g", self.GuT), ("g", "p", self.Gp),
-                        ("p", "g", self.GpT)):
-            system.set(r, c, M)
+        dynamic = {("v", "u"): mortar.matrix}
         rhs = {"u": self.rhs_u, "v": mortar.rhs[slice(*row_range(len(mortar.rhs), comm))]}
-        temporary = [Cv, CvT]
-        if rings is not None and rings.num_points:
-            temporary += rings.install(system, self.evaluator, self.layout_u, rhs, loads)
-        nest = system.nest()
-        t1 = time.perf_counter()
-        timings["blocks"] = t1 - t0
-        try:
-            x = solve_nest(nest, rhs, system.fields, self.mumps, timings, keep=self if self.keep_matrix else None)
-        finally:
-            nest.destroy()
-            for M in temporary:
-                M.destroy()
+        with_rings = rings is not None and rings.num_points > 0
+        if with_rings:
+            fields += rings.fields(comm)
+            dynamic.update(rings.blocks(self.evaluator, self.layout_u[1]))
+            rhs.update(rings.rhs_entries(comm, loads))
+        timings["blocks"] = time.perf_counter() - t0
+
+        kept = self._kept
+        x = None
+        self.reanalysed = False
+        if kept is not None and kept.fits(fields):
+            data = kept.embed(dynamic)
+            if data is not None:
+                t1 = time.perf_counter()
+                kept.update(data)
+                timings["convert"] = time.perf_counter() - t1
+                try:
+                    x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+                except SolverError:
+                    x = None  # a numeric refactorisation failed (e.g. pivoting outgrew the analysis): re-analyse
+        if x is None:
+            self.reanalysed = True
+            self._discard()
+            if self.reuse_pattern:
+                patterns = self._superset(dynamic, lookahead() if lookahead else ())
+            else:
+                patterns = {k: union_pattern([m]) for k, m in dynamic.items()}
+            t1 = time.perf_counter()
+            kept = Assembled.build(self, fields, patterns)
+            data = kept.embed(dynamic)
+            kept.update(data)
+            timings["convert"] = time.perf_counter() - t1
+            try:
+                x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+            except BaseException:
+                kept.destroy()
+                raise
+            if self.reuse_pattern:
+                self._kept = kept
+            else:
+                kept.destroy()
 
         u = fem.Function(self.V, name="velocity")
         u.x.array[: self.layout_u[0]] = x["u"]
@@ -158,7 +189,7 @@ class FrameProblem:
         p_mean = self._zero_mean(p)
         multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p")}
         lam_ring = multipliers.get("c")
-        offsets = rings.offsets if rings is not None and rings.num_points else None
+        offsets = rings.offsets if with_rings else None
         stress = bulk_stress(self.frame, multipliers["h"], multipliers["v"], mortar,
                              multipliers["g"], self.gauge_point, lam_ring, offsets,
                              pressure_shift=p_mean, extra=extra_stress)
@@ -166,6 +197,38 @@ class FrameProblem:
         timings["total"] = time.perf_counter() - t0
         self.last_timings = timings
         return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar)
+
+    def _superset(self, dynamic: dict, ahead: Sequence[tuple[float, RingBlocks | None]]) -> dict:
+        """Union of each time-dependent block's pattern now and at the predicted coming steps.
+
+        The predicted collocation points are widened by a quarter element in ±x and ±y, so that a
+        small error of the prediction near a cell edge does not fall outside the pattern.
+        """
+        mats = {k: [m] for k, m in dynamic.items()}
+        for s, _ in ahead:
+            mats[("v", "u")].append(self.sliding.assemble(s).matrix)
+        if ("c", "u") in dynamic:
+            n_rows = dynamic[("c", "u")].shape[0]
+            points = [r.mapped for _, r in ahead if r is not None and 2 * r.num_points == n_rows]
+            if points:
+                P = np.stack(points)  # (steps, M, 2)
+                e = 0.25 * self.h
+                widened = np.concatenate([P] + [P + d for d in ([e, 0], [-e, 0], [0, e], [0, -e])])
+                widened[..., 0] = np.clip(widened[..., 0], 0.0, self.frame.length)
+                widened[..., 1] = np.clip(widened[..., 1], 0.0, self.frame.height)
+                nodes = self.evaluator.nodes(widened.reshape(-1, 2))
+                k = np.tile(np.arange(n_rows // 2), len(widened))
+                r = np.repeat(k, nodes.shape[1])
+                c = nodes.ravel()
+                mats[("c", "u")].append(sp.csr_matrix(
+                    (np.ones(2 * len(r)), (np.concatenate([2 * r, 2 * r + 1]), np.concatenate([2 * c, 2 * c + 1]))),
+                    shape=dynamic[("c", "u")].shape))
+        return {k: union_pattern(v) for k, v in mats.items()}
+
+    def _discard(self) -> None:
+        if self._kept is not None:
+            self._kept.destroy()
+            self._kept = None
 
     def _zero_mean(self, p: fem.Function) -> float:
         """Shift the pressure to zero frame mean (the solve fixes it on one cell only)."""
@@ -185,3 +248,91 @@ class FrameProblem:
         self._u_work.x.array[:] = u.x.array
         value = fem.assemble_scalar(self._dissipation_form)
         return self.comm.allreduce(value, op=MPI.SUM)
+
+
+class Assembled:
+    """The assembled AIJ of one sparsity structure with its MUMPS solver, kept across steps.
+
+    The static blocks are those of the FrameProblem; each time-dependent block (and its transpose)
+    lives on a fixed pattern, and a new step only writes its values into the owned rows.
+    """
+
+    def __init__(self, A: PETSc.Mat, solver: MumpsSolver, fields: list[Field], is_rows: list[PETSc.IS],
+                 patterns: dict, writers: dict):
+        self.A, self.solver, self.fields, self.is_rows = A, solver, fields, is_rows
+        self.patterns, self.writers = patterns, writers
+
+    @classmethod
+    def build(cls, problem: "FrameProblem", fields: list[Field], patterns: dict) -> "Assembled":
+        """Nest of the static blocks and of the patterns (values zero), converted to AIJ."""
+        comm = problem.comm
+        system = NestSystem(comm, list(fields))
+        for r, c, M in (("u", "u", problem.A), ("u", "p", problem.Bt), ("p", "u", problem.B),
+                        ("h", "u", problem.Ch), ("u", "h", problem.ChT), ("g", "u", problem.Gu),
+                        ("u", "g", problem.GuT), ("g", "p", problem.Gp), ("p", "g", problem.GpT)):
+            system.set(r, c, M)
+        layout = {f.name: (f.local, f.size) for f in fields}
+        transposed = {key: Transposed.of(P) for key, P in patterns.items()}
+        temporary = []
+        for (r, c), P in patterns.items():
+            M = petsc_aij(P, layout[r], layout[c], comm)
+            MT = petsc_aij(transposed[(r, c)].pattern, layout[c], layout[r], comm)
+            system.set(r, c, M)
+            system.set(c, r, MT)
+            temporary += [M, MT]
+        A = system.nest()
+        is_rows, _ = A.getNestISs()
+        A.convert("aij")
+        for M in temporary:
+            M.destroy()
+        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+        # field index → AIJ index, for every field (global arrays, the same on every rank)
+        index = {f.name: np.concatenate(comm.allgather(iset.getIndices())) for f, iset in zip(fields, is_rows)}
+        start = {f.name: comm.exscan(f.local) or 0 for f in fields}
+        writers = {}
+        for (r, c), P in patterns.items():
+            T = transposed[(r, c)]
+            writers[(r, c)] = (RowWriter.build(P, start[r], start[r] + layout[r][0], index[r], index[c]),
+                               RowWriter.build(T.pattern, start[c], start[c] + layout[c][0], index[c], index[r]),
+                               T.perm)
+        solver = MumpsSolver(comm, problem.mumps)
+        solver.set_operator(A)
+        return cls(A, solver, fields, is_rows, patterns, writers)
+
+    def fits(self, fields: list[Field]) -> bool:
+        return [(f.name, f.size) for f in fields] == [(f.name, f.size) for f in self.fields]
+
+    def embed(self, dynamic: dict) -> dict | None:
+        """Each block's values on its pattern, or None if any entry falls outside."""
+        out = {}
+        for key, P in self.patterns.items():
+            d = embed(dynamic[key], P) if key in dynamic else None
+            if d is None:
+                return None
+            out[key] = d
+        return out
+
+    def update(self, data: dict) -> None:
+        """Write the time-dependent values (and their transposes) into the owned rows."""
+        for key, d in data.items():
+            w, wt, perm = self.writers[key]
+            w.write(self.A, d)
+            wt.write(self.A, d[perm])
+        self.A.assemble()
+
+    def solve(self, rhs: dict, timings: dict, keep=None) -> dict[str, np.ndarray]:
+        x, b = field_rhs(self.A, self.is_rows, self.fields, rhs)
+        try:
+            if keep is not None:  # benchmarks re-solve the very same assembled system
+                keep.last_matrix, keep.last_rhs = self.A.copy(), b.copy()
+            self.solver.solve(b, x, timings)
+            return field_solution(x, self.is_rows, self.fields, self.A.getComm().tompi4py())
+        finally:
+            x.destroy()
+            b.destroy()
+
+    def destroy(self) -> None:
+        self.solver.destroy()
+        self.A.destroy()
+        for iset in self.is_rows:
+            iset.destroy()

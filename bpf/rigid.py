@@ -72,27 +72,41 @@ class RingBlocks:
         """−n_k f for every collocation row (interleaved x, y)."""
         return (-self.crossings[:, None] * self.frame.jump[None, :]).ravel()
 
-    def install(
-        self, system: NestSystem, evaluator: PointEvaluator, layout_u: tuple[int, int], rhs: dict,
-        loads: np.ndarray | None = None,
-    ) -> list[PETSc.Mat]:
-        """Add the ring fields 'c' and 'r' and their blocks to ``system``; returns the new Mats.
+    def fields(self, comm) -> list[Field]:
+        """The ring multipliers 'c' (2 per point) and rigid-body unknowns 'r' (3 per particle)."""
+        nc, nr = 2 * self.num_points, 3 * self.num_particles
+        c_range, r_range = row_range(nc, comm), row_range(nr, comm)
+        return [Field("c", c_range[1] - c_range[0], nc), Field("r", r_range[1] - r_range[0], nr)]
+
+    def blocks(self, evaluator: PointEvaluator, n_u: int) -> dict[tuple[str, str], sp.csr_matrix]:
+        """The time-dependent blocks (global CSR): Cᵖ (rows 'c', columns 'u') and −R ('c', 'r')."""
+        return {("c", "u"): self.collocation_matrix(evaluator, n_u), ("c", "r"): -self.rigid_matrix()}
+
+    def rhs_entries(self, comm, loads: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Owned right-hand side entries: −n_k f on 'c'; the external loads (F, T) on 'r'.
 
         ``loads`` (N, 3) are external forces and torques on the particles (e.g. a contact
         repulsion): the balance rows become −Σ_k λ_k = F, −Σ_k r_k × λ_k = T.
         """
+        out = {"c": self.rhs()[slice(*row_range(2 * self.num_points, comm))]}
+        if loads is not None:
+            out["r"] = np.asarray(loads, dtype=float).ravel()[slice(*row_range(3 * self.num_particles, comm))]
+        return out
+
+    def install(
+        self, system: NestSystem, evaluator: PointEvaluator, layout_u: tuple[int, int], rhs: dict,
+        loads: np.ndarray | None = None,
+    ) -> list[PETSc.Mat]:
+        """Add the ring fields 'c' and 'r' and their blocks to ``system``; returns the new Mats."""
         comm = system.comm
-        nc, nr = 2 * self.num_points, 3 * self.num_particles
-        c_range, r_range = row_range(nc, comm), row_range(nr, comm)
-        layout_c = (c_range[1] - c_range[0], nc)
-        layout_r = (r_range[1] - r_range[0], nr)
-        system.fields += [Field("c", *layout_c), Field("r", *layout_r)]
-        Cc = petsc_aij(self.collocation_matrix(evaluator, layout_u[1]), layout_c, layout_u, comm)
-        R = petsc_aij(-self.rigid_matrix(), layout_c, layout_r, comm)
+        fc, fr = self.fields(comm)
+        system.fields += [fc, fr]
+        layout_c, layout_r = (fc.local, fc.size), (fr.local, fr.size)
+        blocks = self.blocks(evaluator, layout_u[1])
+        Cc = petsc_aij(blocks[("c", "u")], layout_c, layout_u, comm)
+        R = petsc_aij(blocks[("c", "r")], layout_c, layout_r, comm)
         CcT, RT = transpose(Cc), transpose(R)
         for key, M in ((("c", "u"), Cc), (("u", "c"), CcT), (("c", "r"), R), (("r", "c"), RT)):
             system.set(*key, M)
-        rhs["c"] = self.rhs()[slice(*c_range)]
-        if loads is not None:
-            rhs["r"] = np.asarray(loads, dtype=float).ravel()[slice(*r_range)]
+        rhs.update(self.rhs_entries(comm, loads))
         return [Cc, CcT, R, RT]

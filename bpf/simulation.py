@@ -57,9 +57,26 @@ class Particles:
     def __len__(self) -> int:
         return len(self.shapes)
 
-    def rings(self, frame: Frame, shift: float) -> RingBlocks:
-        arms = [e.boundary_offsets(th, m) for e, th, m in zip(self.shapes, self.state.theta, self.counts)]
-        return RingBlocks.build(frame, shift, self.state.X, arms)
+    def rings(self, frame: Frame, shift: float, X: np.ndarray | None = None,
+              theta: np.ndarray | None = None) -> RingBlocks:
+        """The rigid rings at the current state (or at centres X and orientations theta)."""
+        X = self.state.X if X is None else X
+        theta = self.state.theta if theta is None else theta
+        arms = [e.boundary_offsets(th, m) for e, th, m in zip(self.shapes, theta, self.counts)]
+        return RingBlocks.build(frame, shift, X, arms)
+
+    def predicted(self, frame: Frame, t: float, dt: float, steps: int) -> list[tuple[float, RingBlocks | None]]:
+        """(shift, rings) at t + j dt, j = 1..steps, moving with the last solved velocities (for
+        the superset sparsity pattern; exactness is not needed, a miss only costs an analysis)."""
+        st = self.state
+        U = st.U_prev if st.U_prev is not None else np.zeros_like(st.X)
+        omega = st.omega_prev if st.omega_prev is not None else np.zeros_like(st.theta)
+        out = []
+        for j in range(1, steps + 1):
+            shift = frame.shift(t + j * dt)
+            rings = self.rings(frame, shift, st.X + j * dt * U, st.theta - j * dt * omega) if len(self) else None
+            out.append((shift, rings))
+        return out
 
 
 def resolution_warnings(case: dict[str, Any], frame: Frame, h: float) -> list[str]:
@@ -93,7 +110,8 @@ class Simulation:
         s = case["solver"]
         mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"],
                              blr_tolerance=s["blr_tolerance"])
-        self.problem = FrameProblem(comm, self.frame, case["mesh"]["nx"], case["mesh"]["ny"], mumps=mumps)
+        self.problem = FrameProblem(comm, self.frame, case["mesh"]["nx"], case["mesh"]["ny"], mumps=mumps,
+                                    reuse_pattern=s["reuse_pattern"])
         self.particles = Particles.from_case(case, self.problem.h)
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
@@ -134,7 +152,9 @@ class Simulation:
                 p = self.particles
                 loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
                                                      self.contacts(t)[0])
-        sol = self.problem.solve(shift, rings, loads, extra)
+        ahead = self.case["solver"]["lookahead"]
+        sol = self.problem.solve(shift, rings, loads, extra,
+                                 lookahead=lambda: self.particles.predicted(self.frame, t, self.dt, ahead))
         if loads is not None:
             # power of the contact forces on the particles, less what crosses the frame edges
             work = float(np.sum(loads * sol.rigid)) - self.frame.shear_rate * extra[1, 0]

@@ -69,62 +69,58 @@ def _event_time(name: str) -> float:
     return PETSc.Log.Event(name).getPerfInfo()["time"]
 
 
-def solve_nest(
-    nest: PETSc.Mat, rhs: dict[str, np.ndarray], fields: list[Field], options: MumpsOptions,
-    timings: dict[str, float] | None = None, keep=None,
-) -> dict[str, np.ndarray]:
-    """Solve ``nest · x = rhs`` with MUMPS; ``rhs`` maps field names to owned entries.
+_EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym", "MatCholFctrNum", "MatSolve")
 
-    The nest is converted to AIJ (in place). Returns each field's owned entries of the solution.
-    ``timings`` receives the seconds spent converting, in MUMPS analysis, factorisation and solve
-    (from PETSc's log events; call ``PETSc.Log.begin()`` once to enable them).
+
+class MumpsSolver:
+    """A MUMPS direct solver kept across solves of one matrix.
+
+    PETSc redoes the analysis only when the matrix's nonzero structure changed since the last
+    factorisation; with the same structure a solve costs a numeric factorisation (issue 6).
     """
-    t0 = time.perf_counter()
-    comm = nest.getComm().tompi4py()
-    is_rows, _ = nest.getNestISs()
-    nest.convert("aij")
-    A = nest
-    t_convert = time.perf_counter() - t0
-    x, b = A.createVecs()
-    start = b.getOwnershipRange()[0]
-    b.set(0.0)
-    for f, iset in zip(fields, is_rows):
-        if f.name in rhs:
-            b.array[iset.getIndices() - start] = rhs[f.name]
-    if keep is not None:  # benchmarks re-solve the very same assembled system
-        keep.last_matrix, keep.last_rhs = A.copy(), b.copy()
-    ksp = PETSc.KSP().create(comm)
-    try:
+
+    def __init__(self, comm: MPI.Comm, options: MumpsOptions):
+        self.comm, self.options = comm, options
+        self.ksp: PETSc.KSP | None = None
+
+    def set_operator(self, A: PETSc.Mat) -> None:
+        """A new matrix (or structure): the next solve analyses it."""
+        self.destroy()
+        o = self.options
+        ksp = PETSc.KSP().create(self.comm)
         ksp.setOperators(A)
         ksp.setType("preonly")
         pc = ksp.getPC()
-        pc.setType("cholesky" if options.symmetric else "lu")
+        pc.setType("cholesky" if o.symmetric else "lu")
         pc.setFactorSolverType("mumps")
         pc.setFactorSetUpSolverType()
         F = pc.getFactorMatrix()
         F.setMumpsIcntl(24, 1)  # null pivot detection
-        F.setMumpsIcntl(14, options.memory_relaxation)
-        if options.ordering is not None:
-            F.setMumpsIcntl(7, options.ordering)
-        if options.blr_tolerance > 0:
+        F.setMumpsIcntl(14, o.memory_relaxation)
+        if o.ordering is not None:
+            F.setMumpsIcntl(7, o.ordering)
+        if o.blr_tolerance > 0:
             F.setMumpsIcntl(35, 1)
-            F.setMumpsCntl(7, options.blr_tolerance)
+            F.setMumpsCntl(7, o.blr_tolerance)
+        self.ksp = ksp
+
+    def solve(self, b: PETSc.Vec, x: PETSc.Vec, timings: dict[str, float] | None = None) -> None:
+        """Factorise (numerically only, if the structure is unchanged) and solve; checks MUMPS."""
+        ksp = self.ksp
         try:
-            before = [_event_time(e) for e in ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym",
-                                               "MatCholFctrNum", "MatSolve")] if timings is not None else None
+            before = [_event_time(e) for e in _EVENTS] if timings is not None else None
             t1 = time.perf_counter()
             ksp.setUp()
             t2 = time.perf_counter()
             ksp.solve(b, x)
             t3 = time.perf_counter()
             if timings is not None:
-                after = [_event_time(e) for e in ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym",
-                                                  "MatCholFctrNum", "MatSolve")]
-                d = [a - b_ for a, b_ in zip(after, before)]
-                timings.update(convert=t_convert, setup=t2 - t1, analysis=d[0] + d[2],
-                               factorisation=d[1] + d[3], solve=t3 - t2, mumps_solve=d[4])
+                d = [_event_time(e) - t0 for e, t0 in zip(_EVENTS, before)]
+                timings.update(setup=t2 - t1, analysis=d[0] + d[2], factorisation=d[1] + d[3],
+                               solve=t3 - t2, mumps_solve=d[4], factor_entries=self.factor_entries())
         except PETSc.Error as err:
             raise SolverError(f"MUMPS failed: {err}") from err
+        F = ksp.getPC().getFactorMatrix()
         info1, null_pivots = F.getMumpsInfog(1), F.getMumpsInfog(28)
         if info1 < 0:
             raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {F.getMumpsInfog(2)}")
@@ -135,13 +131,65 @@ def solve_nest(
             )
         if ksp.getConvergedReason() < 0:
             raise SolverError(f"the solve failed: KSP reason {ksp.getConvergedReason()}")
-        out = {f.name: x.array[iset.getIndices() - start].copy() for f, iset in zip(fields, is_rows)}
-        finite = comm.allreduce(all(np.all(np.isfinite(v)) for v in out.values()), op=MPI.LAND)
-        if not finite:
-            raise SolverError("the solution has non-finite values")
-        return out
+
+    def factor_entries(self) -> int:
+        """Entries in the factors (INFOG(29)): the fill of the last factorisation."""
+        return int(self.ksp.getPC().getFactorMatrix().getMumpsInfog(29)) if self.ksp else 0
+
+    def destroy(self) -> None:
+        if self.ksp is not None:
+            self.ksp.destroy()
+            self.ksp = None
+
+
+def field_rhs(A: PETSc.Mat, is_rows: list[PETSc.IS], fields: list[Field], rhs: dict[str, np.ndarray]):
+    """Vectors (x, b) of ``A`` with ``b`` holding each field's owned right-hand side entries."""
+    x, b = A.createVecs()
+    start = b.getOwnershipRange()[0]
+    b.set(0.0)
+    for f, iset in zip(fields, is_rows):
+        if f.name in rhs:
+            b.array[iset.getIndices() - start] = rhs[f.name]
+    return x, b
+
+
+def field_solution(x: PETSc.Vec, is_rows: list[PETSc.IS], fields: list[Field], comm: MPI.Comm) -> dict[str, np.ndarray]:
+    """Each field's owned entries of ``x``; a non-finite value anywhere is a SolverError."""
+    start = x.getOwnershipRange()[0]
+    out = {f.name: x.array[iset.getIndices() - start].copy() for f, iset in zip(fields, is_rows)}
+    finite = comm.allreduce(all(np.all(np.isfinite(v)) for v in out.values()), op=MPI.LAND)
+    if not finite:
+        raise SolverError("the solution has non-finite values")
+    return out
+
+
+def solve_nest(
+    nest: PETSc.Mat, rhs: dict[str, np.ndarray], fields: list[Field], options: MumpsOptions,
+    timings: dict[str, float] | None = None, keep=None,
+) -> dict[str, np.ndarray]:
+    """Solve ``nest · x = rhs`` with a fresh MUMPS factorisation; ``rhs`` maps field names to owned entries.
+
+    The nest is converted to AIJ (in place). Returns each field's owned entries of the solution.
+    ``timings`` receives the seconds spent converting, in MUMPS analysis, factorisation and solve
+    (from PETSc's log events; call ``PETSc.Log.begin()`` once to enable them).
+    """
+    t0 = time.perf_counter()
+    comm = nest.getComm().tompi4py()
+    is_rows, _ = nest.getNestISs()
+    nest.convert("aij")
+    t_convert = time.perf_counter() - t0
+    x, b = field_rhs(nest, is_rows, fields, rhs)
+    if keep is not None:  # benchmarks re-solve the very same assembled system
+        keep.last_matrix, keep.last_rhs = nest.copy(), b.copy()
+    solver = MumpsSolver(comm, options)
+    try:
+        solver.set_operator(nest)
+        solver.solve(b, x, timings)
+        if timings is not None:
+            timings["convert"] = t_convert
+        return field_solution(x, is_rows, fields, comm)
     finally:
-        ksp.destroy()
+        solver.destroy()
         x.destroy()
         b.destroy()
         for iset in is_rows:

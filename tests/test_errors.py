@@ -7,6 +7,7 @@ import pytest
 from conftest import COMM
 
 import bpf.problem
+import bpf.system
 from bpf.case import CaseError, validate
 from bpf.frame import Frame
 from bpf.io import read_series
@@ -74,22 +75,22 @@ def test_overlap_during_a_run_stops_with_the_pair_the_time_and_a_checkpoint(tmp_
 def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monkeypatch):
     case = validate(BASE | {"particle": [{"center": [0.5, 0.5], "semi_axes": [0.2, 0.05]}]})
     sim = Simulation(case, COMM)
-    real = bpf.problem.solve_nest
+    real = bpf.system.MumpsSolver.solve
     calls = {"n": 0}
 
     def failing(*args, **kw):
         calls["n"] += 1
-        if calls["n"] == 4:
+        if calls["n"] in (4, 5):  # step 3 fails, and so does its retry with a fresh analysis
             raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234")
         return real(*args, **kw)
 
-    monkeypatch.setattr(bpf.problem, "solve_nest", failing)
+    monkeypatch.setattr(bpf.system.MumpsSolver, "solve", failing)
     with pytest.raises(SolverError, match=r"INFOG\(1\) = -9.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
         sim.run(tmp_path, progress=False)
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == [0, 1, 2]
     assert len(read_series(tmp_path / "particles.csv")["step"]) == 3
     assert int(np.load(tmp_path / "checkpoint.npz")["step"]) == 3
-    monkeypatch.setattr(bpf.problem, "solve_nest", real)
+    monkeypatch.setattr(bpf.system.MumpsSolver, "solve", real)
     sim2 = Simulation(case, COMM)
     sim2.run(tmp_path, progress=False, restart=True)  # and the run can be continued
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == list(range(21))
