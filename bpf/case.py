@@ -38,7 +38,7 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     },
     "solver": {
         "symmetric": (bool, False, "MUMPS LDLᵀ (true) or LU (false)"),
-        "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd"),
+        "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd (a run warns if MUMPS lacks it)"),
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
         "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),
         "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),

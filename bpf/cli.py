@@ -56,8 +56,15 @@ def _run(args, comm: MPI.Comm) -> int:
 
     def fail(message: str, code: int = 2) -> int:
         if comm.rank == 0:
-            print(f"bpf: error: {message}", file=sys.stderr)
+            print(f"bpf: error: {message}", file=sys.stderr, flush=True)
         return code
+
+    def stopped(message: str, code: int) -> int:
+        """A run that stopped early also says why in DIR/stopped.txt (under mpirun, a signal
+        may end the launcher before the ranks' last words reach the terminal)."""
+        if comm.rank == 0 and out.is_dir():
+            (out / "stopped.txt").write_text(message + "\n")
+        return fail(message, code)
 
     if args.restart is not None:
         if args.case is not None or args.out is not None:
@@ -77,9 +84,13 @@ def _run(args, comm: MPI.Comm) -> int:
                 print(f"bpf: warning: {warning}", file=sys.stderr)
         summary = sim.run(out, progress=not args.quiet, restart=args.restart is not None)
     except Interrupted as err:
-        return fail(str(err), 130)
-    except (CaseError, OverlapError, SolverError, ValueError, FileNotFoundError) as err:
+        return stopped(str(err), 130)
+    except (OverlapError, SolverError) as err:
+        return stopped(str(err), 2)
+    except (CaseError, ValueError, FileNotFoundError) as err:
         return fail(str(err))
+    if comm.rank == 0 and (out / "stopped.txt").exists():
+        (out / "stopped.txt").unlink()  # the run has now been completed
     if comm.rank == 0 and not args.quiet:
         lines = [f"bpf: {summary['steps'] + 1 - summary['restarted_at_step']} solves written to {out} "
                  f"({summary['wall_time_s']:.1f} s, {summary['dofs']} velocity/pressure unknowns)"]

@@ -194,6 +194,7 @@ class FrameProblem:
                              multipliers["g"], self.gauge_point, lam_ring, offsets,
                              pressure_shift=p_mean, extra=extra_stress)
         rigid = multipliers.get("r", np.zeros(0)).reshape(-1, 3)
+        PETSc.garbage_cleanup(comm)  # parallel PETSc objects dropped this step (see MumpsSolver.destroy)
         timings["total"] = time.perf_counter() - t0
         self.last_timings = timings
         return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar)

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import time
+import warnings
 
 from mpi4py import MPI
 
@@ -69,6 +70,10 @@ def _event_time(name: str) -> float:
     return PETSc.Log.Event(name).getPerfInfo()["time"]
 
 
+#: MUMPS ICNTL(7) / INFOG(7) codes
+ORDERING_NAMES = {0: "amd", 1: "user", 2: "amf", 3: "scotch", 4: "pord", 5: "metis", 6: "qamd"}
+_WARNED_ORDERINGS: set[int] = set()
+
 _EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym", "MatCholFctrNum", "MatSolve")
 
 
@@ -82,6 +87,7 @@ class MumpsSolver:
     def __init__(self, comm: MPI.Comm, options: MumpsOptions):
         self.comm, self.options = comm, options
         self.ksp: PETSc.KSP | None = None
+        self.A: PETSc.Mat | None = None
 
     def set_operator(self, A: PETSc.Mat) -> None:
         """A new matrix (or structure): the next solve analyses it."""
@@ -102,11 +108,13 @@ class MumpsSolver:
         if o.blr_tolerance > 0:
             F.setMumpsIcntl(35, 1)
             F.setMumpsCntl(7, o.blr_tolerance)
-        self.ksp = ksp
+        F.destroy()  # drops this wrapper's reference only; the KSP owns the factor
+        self.ksp, self.A = ksp, A
 
     def solve(self, b: PETSc.Vec, x: PETSc.Vec, timings: dict[str, float] | None = None) -> None:
         """Factorise (numerically only, if the structure is unchanged) and solve; checks MUMPS."""
         ksp = self.ksp
+        ksp.setOperators(self.A)  # new values: the factorisation is redone in setUp, not inside solve
         try:
             before = [_event_time(e) for e in _EVENTS] if timings is not None else None
             t1 = time.perf_counter()
@@ -121,9 +129,10 @@ class MumpsSolver:
         except PETSc.Error as err:
             raise SolverError(f"MUMPS failed: {err}") from err
         F = ksp.getPC().getFactorMatrix()
-        info1, null_pivots = F.getMumpsInfog(1), F.getMumpsInfog(28)
+        info1, info2, null_pivots = F.getMumpsInfog(1), F.getMumpsInfog(2), F.getMumpsInfog(28)
+        F.destroy()
         if info1 < 0:
-            raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {F.getMumpsInfog(2)}")
+            raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {info2}")
         if null_pivots > 0:
             raise SolverError(
                 f"the system is singular: MUMPS found {null_pivots} null pivot(s); "
@@ -131,15 +140,38 @@ class MumpsSolver:
             )
         if ksp.getConvergedReason() < 0:
             raise SolverError(f"the solve failed: KSP reason {ksp.getConvergedReason()}")
+        wanted = self.options.ordering
+        if wanted is not None and wanted not in _WARNED_ORDERINGS:
+            used = self.ordering_used()
+            if used != wanted:
+                _WARNED_ORDERINGS.add(wanted)
+                warnings.warn(f"MUMPS ordering {ORDERING_NAMES.get(wanted, wanted)!r} is not available in this "
+                              f"MUMPS build; it used {ORDERING_NAMES.get(used, used)!r} (INFOG(7) = {used})",
+                              RuntimeWarning, stacklevel=2)
 
     def factor_entries(self) -> int:
         """Entries in the factors (INFOG(29)): the fill of the last factorisation."""
-        return int(self.ksp.getPC().getFactorMatrix().getMumpsInfog(29)) if self.ksp else 0
+        return self._infog(29)
+
+    def ordering_used(self) -> int:
+        """The ordering MUMPS applied (INFOG(7)): it falls back when the requested one is not built in."""
+        return self._infog(7)
+
+    def _infog(self, i: int) -> int:
+        if self.ksp is None:
+            return 0
+        F = self.ksp.getPC().getFactorMatrix()
+        value = int(F.getMumpsInfog(i))
+        F.destroy()
+        return value
 
     def destroy(self) -> None:
         if self.ksp is not None:
             self.ksp.destroy()
-            self.ksp = None
+            self.ksp, self.A = None, None
+        # petsc4py defers destroying parallel objects the garbage collector finds to a collective
+        # cleanup; without it every MUMPS factor of a run would stay in memory under MPI
+        PETSc.garbage_cleanup(self.comm)
 
 
 def field_rhs(A: PETSc.Mat, is_rows: list[PETSc.IS], fields: list[Field], rhs: dict[str, np.ndarray]):

@@ -6,7 +6,7 @@ nx = 32, 64, 128 the script prints ω, the particle contribution ⟨σ_xy⟩ −
 errors relative to a body-fitted P2/P1 solution at h_near = 0.0025 (whose own error is below
 1e-6, see scripts/reference_convergence.py), and writes the table to a CSV.
 
-Run: docker/run python3 scripts/rigid_ring_vs_body_fitted.py [--out results/rigid_ring_vs_body_fitted.csv]
+Run: docker/run python3 scripts/rigid_ring_vs_body_fitted.py [--spacing 1] [--out results/rigid_ring_vs_body_fitted.csv]
 """
 
 import argparse
@@ -31,6 +31,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", type=Path, default=Path("results/rigid_ring_vs_body_fitted.csv"))
     parser.add_argument("--meshes", type=int, nargs="+", default=[32, 64, 128])
+    parser.add_argument("--spacing", type=float, default=1.0, help="collocation spacing in element sizes")
     args = parser.parse_args()
     frame = Frame(1.0, 1.0, 1.0, 1.0)
     refs = {name: solve_reference(1, 1, 1, 1, b, a, (0.5, 0.5), th, 0.01, 0.0025) for name, (b, a, th) in CASES.items()}
@@ -40,11 +41,11 @@ def main() -> None:
         problem = FrameProblem(MPI.COMM_WORLD, frame, n, n)
         for name, (b, a, th) in CASES.items():
             e = Ellipse(b, a)
-            m = collocation_count(e, problem.h)
+            m = collocation_count(e, problem.h, args.spacing)
             s = problem.solve(0.0, RingBlocks.build(frame, 0.0, [(0.5, 0.5)], [e.boundary_offsets(th, m)]))
             ref = refs[name]
             omega, extra, n1 = s.rigid[0, 2], s.stress.sigma_xy - 1.0, s.stress.n1
-            row = dict(case=name, nx=n, M=m, omega=omega, omega_ref=ref["omega"], omega_err=omega - ref["omega"],
+            row = dict(case=name, nx=n, spacing=args.spacing, M=m, omega=omega, omega_ref=ref["omega"], omega_err=omega - ref["omega"],
                        particle_stress=extra, particle_stress_ref=ref["sigma_xy"] - 1.0,
                        particle_stress_rel_err=extra / (ref["sigma_xy"] - 1.0) - 1, n1=n1, n1_ref=ref["n1"],
                        n1_err=n1 - ref["n1"])

@@ -8,7 +8,7 @@ from conftest import COMM
 
 import bpf.problem
 import bpf.system
-from bpf.case import CaseError, validate
+from bpf.case import ORDERINGS, CaseError, validate
 from bpf.frame import Frame
 from bpf.io import read_series
 from bpf.problem import FrameProblem
@@ -101,3 +101,23 @@ def test_non_finite_data_is_a_solver_error_not_nans():
     problem.rhs_u[:] = np.nan
     with pytest.raises(SolverError, match="non-finite"):
         problem.solve(0.1)
+
+
+def test_an_ordering_mumps_lacks_is_named_with_the_one_it_used(recwarn):
+    """MUMPS silently falls back when a requested ordering is not compiled in; bpf says so."""
+    import bpf.system as system
+
+    system._WARNED_ORDERINGS.clear()
+    used = {}
+    for name in ("metis", "amd"):
+        problem = FrameProblem(COMM, Frame(1.0, 1.0, 1.0, 1.0), 4, 4,
+                               mumps=system.MumpsOptions(ordering=ORDERINGS[name]), reuse_pattern=True)
+        problem.solve(0.1)
+        used[name] = problem._kept.solver.ordering_used()
+    messages = [str(w.message) for w in recwarn.list if issubclass(w.category, RuntimeWarning)]
+    assert used["amd"] == ORDERINGS["amd"]  # AMD is always built in
+    if used["metis"] != ORDERINGS["metis"]:
+        fallback = system.ORDERING_NAMES[used["metis"]]
+        assert any(f"MUMPS ordering 'metis' is not available in this MUMPS build; it used '{fallback}'" in m
+                   for m in messages), messages
+    assert not any("'amd' is not available" in m for m in messages)

@@ -60,3 +60,42 @@ def test_cli_same_answers_on_one_and_two_ranks(tmp_path):
         a, b = _series(tmp_path / "s" / name), _series(tmp_path / "p" / name)
         assert a.shape == b.shape and len(a) > 3
         assert np.allclose(a, b, rtol=1e-8, atol=1e-10), name
+
+
+def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
+    """mpirun forwards SIGTERM (and turns Ctrl-C into SIGTERM) to every rank: the ranks agree to
+    stop after the same step, the series are intact, and a restart on two ranks reproduces the
+    uninterrupted run."""
+    import signal
+    import time
+
+    from test_runs import CASE
+
+    case = tmp_path / "case.toml"
+    case.write_text(CASE)
+    full = mpirun("-m", "bpf", "run", str(case), "--out", str(tmp_path / "full"), "--quiet")
+    assert full.returncode == 0, full.stderr
+    out = tmp_path / "cut"
+    proc = subprocess.Popen(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=HERE)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:  # wait until a few steps are on disk
+        if (out / "bulk.csv").exists() and len((out / "bulk.csv").read_text().splitlines()) > 12:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0 and "Traceback" not in err, err[-3000:]
+    reason = (out / "stopped.txt").read_text()  # the launcher may not relay the ranks' last message
+    assert "stopped by SIGTERM" in reason and "--restart" in reason
+    cut = _series(out / "bulk.csv")
+    assert 10 < len(cut) < 81
+    assert int(np.load(out / "checkpoint.npz")["step"]) == len(cut)  # written at the stop, not the last multiple
+    resumed = mpirun("-m", "bpf", "run", "--restart", str(out), "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    assert not (out / "stopped.txt").exists()
+    for name in ("bulk.csv", "particles.csv"):
+        a, b = _series(tmp_path / "full" / name), _series(out / name)
+        assert a.shape == b.shape
+        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-11)  # atol: energy_residual is itself round-off, ~1e-12
+        assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5], b[bad][:5])

@@ -66,6 +66,7 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert f"stopped by {sig.name}" in err and "--restart" in err and "Traceback" not in err
+    assert f"stopped by {sig.name}" in (out / "stopped.txt").read_text()
     cut_rows = len(read_series(out / "bulk.csv")["step"])
     assert 10 < cut_rows < 81  # interrupted, with its series flushed
 
@@ -74,6 +75,7 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
 
     resumed = bpf("run", "--restart", str(out), "--quiet")
     assert resumed.returncode == 0, resumed.stderr
+    assert not (out / "stopped.txt").exists()
     for name in ("bulk.csv", "particles.csv"):
         a, b = read_series(tmp_path / "full" / name), read_series(out / name)
         assert np.array_equal(a["step"], b["step"])  # no duplicated or missing rows
