@@ -28,12 +28,13 @@ import sys
 import time
 from pathlib import Path
 
-from mpi4py import MPI
-from petsc4py import PETSc
-
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import bpf  # noqa: E402,F401  (first: under mpirun it sets one BLAS thread per rank before the BLAS loads)
+from mpi4py import MPI  # noqa: E402
+from petsc4py import PETSc  # noqa: E402
+
+import numpy as np  # noqa: E402
+
 from bpf.case import validate  # noqa: E402
 from bpf.frame import Frame  # noqa: E402
 from bpf.particles import Ellipse  # noqa: E402

@@ -1,7 +1,9 @@
 """The instantaneous Stokes problem in the sliding bi-periodic frame: build once, solve per shift.
 
 The Stokes blocks, the horizontal collocation block and the gauges do not change in time and are
-assembled once; the mortar block (and, with particles, the ring blocks) are rebuilt per solve.
+assembled once; the mortar block (and, with particles, the ring blocks) are rebuilt per solve and
+written into a kept matrix whose superset sparsity pattern covers the coming steps, so that MUMPS
+refactorises numerically until an entry leaves the pattern (bpf.pattern).
 """
 
 from __future__ import annotations
