@@ -15,7 +15,6 @@ from typing import Callable, Sequence
 from mpi4py import MPI
 
 import numpy as np
-import scipy.sparse as sp
 import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
@@ -29,7 +28,7 @@ from .mesh import create_frame_mesh
 from .mortar import Mortar, SlidingMortar
 from .periodic import horizontal_periodicity
 from .pointeval import PointEvaluator
-from .rigid import RingBlocks
+from .rigid import RingBlocks, both_components
 from .stress import BulkStress, bulk_stress
 from .pattern import RowWriter, Transposed, embed, union_pattern
 from .system import Field, MumpsOptions, MumpsSolver, NestSystem, SolverError, field_rhs, field_solution
@@ -220,12 +219,9 @@ class FrameProblem:
                 widened[..., 0] = np.clip(widened[..., 0], 0.0, self.frame.length)
                 widened[..., 1] = np.clip(widened[..., 1], 0.0, self.frame.height)
                 nodes = self.evaluator.nodes(widened.reshape(-1, 2))
-                k = np.tile(np.arange(n_rows // 2), len(widened))
-                r = np.repeat(k, nodes.shape[1])
-                c = nodes.ravel()
-                mats[("c", "u")].append(sp.csr_matrix(
-                    (np.ones(2 * len(r)), (np.concatenate([2 * r, 2 * r + 1]), np.concatenate([2 * c, 2 * c + 1]))),
-                    shape=dynamic[("c", "u")].shape))
+                point = np.tile(np.arange(n_rows // 2), len(widened))
+                mats[("c", "u")].append(both_components(point, nodes, np.ones(nodes.shape), n_rows // 2,
+                                                        self.layout_u[1]))
         return {k: union_pattern(v) for k, v in mats.items()}
 
     def _discard(self) -> None:

@@ -22,6 +22,19 @@ from .pointeval import PointEvaluator
 from .system import Field, NestSystem
 
 
+def both_components(point: np.ndarray, nodes: np.ndarray, values: np.ndarray, n_points: int,
+                    n_u: int) -> sp.csr_matrix:
+    """(2·n_points × n_u) rows Σ_j values[q, j] u_c(nodes[q, j]) for c = x, y, in row 2·point[q] + c.
+
+    The velocity is blocked (dof 2·node + c); repeated (row, column) pairs are summed.
+    """
+    r = np.repeat(point, nodes.shape[1])
+    cols, vals = nodes.ravel(), values.ravel()
+    return sp.csr_matrix((np.concatenate([vals, vals]), (np.concatenate([2 * r, 2 * r + 1]),
+                                                         np.concatenate([2 * cols, 2 * cols + 1]))),
+                         shape=(2 * n_points, n_u))
+
+
 @dataclass(frozen=True)
 class RingBlocks:
     """Collocation points of N rigid rings at one instant, already mapped into the frame."""
@@ -59,14 +72,7 @@ class RingBlocks:
     def collocation_matrix(self, evaluator: PointEvaluator, n_u: int) -> sp.csr_matrix:
         """Cᵖ: (2M × n_u), u(x̂_k) for both components (eq. 20)."""
         rows_ = evaluator.rows(self.mapped)
-        M, nd = rows_.nodes.shape
-        r = np.repeat(np.arange(M), nd)
-        cols = rows_.nodes.ravel()
-        vals = rows_.values.ravel()
-        return sp.csr_matrix(
-            (np.concatenate([vals, vals]), (np.concatenate([2 * r, 2 * r + 1]), np.concatenate([2 * cols, 2 * cols + 1]))),
-            shape=(2 * M, n_u),
-        )
+        return both_components(np.arange(self.num_points), rows_.nodes, rows_.values, self.num_points, n_u)
 
     def rhs(self) -> np.ndarray:
         """−n_k f for every collocation row (interleaved x, y)."""

@@ -194,35 +194,3 @@ def field_solution(x: PETSc.Vec, is_rows: list[PETSc.IS], fields: list[Field], c
         raise SolverError("the solution has non-finite values")
     return out
 
-
-def solve_nest(
-    nest: PETSc.Mat, rhs: dict[str, np.ndarray], fields: list[Field], options: MumpsOptions,
-    timings: dict[str, float] | None = None, keep=None,
-) -> dict[str, np.ndarray]:
-    """Solve ``nest · x = rhs`` with a fresh MUMPS factorisation; ``rhs`` maps field names to owned entries.
-
-    The nest is converted to AIJ (in place). Returns each field's owned entries of the solution.
-    ``timings`` receives the seconds spent converting, in MUMPS analysis, factorisation and solve
-    (from PETSc's log events; call ``PETSc.Log.begin()`` once to enable them).
-    """
-    t0 = time.perf_counter()
-    comm = nest.getComm().tompi4py()
-    is_rows, _ = nest.getNestISs()
-    nest.convert("aij")
-    t_convert = time.perf_counter() - t0
-    x, b = field_rhs(nest, is_rows, fields, rhs)
-    if keep is not None:  # benchmarks re-solve the very same assembled system
-        keep.last_matrix, keep.last_rhs = nest.copy(), b.copy()
-    solver = MumpsSolver(comm, options)
-    try:
-        solver.set_operator(nest)
-        solver.solve(b, x, timings)
-        if timings is not None:
-            timings["convert"] = t_convert
-        return field_solution(x, is_rows, fields, comm)
-    finally:
-        solver.destroy()
-        x.destroy()
-        b.destroy()
-        for iset in is_rows:
-            iset.destroy()

@@ -198,7 +198,8 @@ for (r, c), M in system.blocks.items():
     print(f"  ({r},{c}) {M.getSize()}: {M.getInfo()['nz_used']:.0f}")
 
 # %% [markdown]
-# `solve_nest` converts the nest to one AIJ matrix before MUMPS factorises it; we do the same
+# bpf converts the nest to one AIJ matrix before MUMPS factorises it (`Assembled` in
+# bpf/problem.py); we do the same
 # and draw its sparsity, with the field boundaries marked.
 
 # %%
