@@ -40,6 +40,7 @@ from bpf.frame import Frame  # noqa: E402
 from bpf.particles import Ellipse  # noqa: E402
 from bpf.placement import random_configuration  # noqa: E402
 from bpf.simulation import Simulation  # noqa: E402
+from bpf.system import MumpsOptions, MumpsSolver  # noqa: E402
 
 COMM = MPI.COMM_WORLD
 
@@ -69,30 +70,18 @@ def case(nx: int, parts: list[dict], dt: float = 0.005, size: float = 1.0) -> di
                      "solver": dict(SOLVER)})
 
 
-def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, ordering, blr: float = 0.0) -> float:
-    """Seconds for a fresh MUMPS LU (analysis + factorisation) and solve of A x = b."""
+def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, options: MumpsOptions) -> float:
+    """Seconds for a fresh MUMPS analysis + factorisation and solve of A x = b, with the run's options."""
+    comm = A.getComm().tompi4py()
     x = b.duplicate()
-    ksp = PETSc.KSP().create(A.getComm())
-    ksp.setOperators(A)
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("lu")
-    pc.setFactorSolverType("mumps")
-    pc.setFactorSetUpSolverType()
-    F = pc.getFactorMatrix()
-    F.setMumpsIcntl(14, 50)
-    if ordering is not None:
-        F.setMumpsIcntl(7, ordering)
-    if blr > 0:
-        F.setMumpsIcntl(35, 1)
-        F.setMumpsCntl(7, blr)
-    A.getComm().tompi4py().barrier()
+    solver = MumpsSolver(comm, options)
+    solver.set_operator(A)
+    comm.barrier()
     t0 = time.perf_counter()
-    ksp.setUp()
-    ksp.solve(b, x)
-    A.getComm().tompi4py().barrier()
+    solver.solve(b, x)
+    comm.barrier()
     elapsed = time.perf_counter() - t0
-    ksp.destroy()
+    solver.destroy()
     x.destroy()
     return elapsed
 
@@ -127,7 +116,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         COMM.barrier()
         step = time.perf_counter() - t0
         tm = dict(problem.last_timings)
-        bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps.ordering, problem.mumps.blr_tolerance)
+        bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps)
         problem.last_matrix.destroy()
         problem.last_rhs.destroy()
         if k:

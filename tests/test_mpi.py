@@ -67,25 +67,17 @@ def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
     stop after the same step, the series are intact, and a restart on two ranks reproduces the
     uninterrupted run."""
     import signal
-    import time
 
-    from test_runs import CASE
+    from test_runs import CASE, interrupt
 
     case = tmp_path / "case.toml"
     case.write_text(CASE)
     full = mpirun("-m", "bpf", "run", str(case), "--out", str(tmp_path / "full"), "--quiet")
     assert full.returncode == 0, full.stderr
     out = tmp_path / "cut"
-    proc = subprocess.Popen(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=HERE)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:  # wait until a few steps are on disk
-        if (out / "bulk.csv").exists() and len((out / "bulk.csv").read_text().splitlines()) > 12:
-            break
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode != 0 and "Traceback" not in err, err[-3000:]
+    returncode, err = interrupt(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
+                                 "--quiet"], out, signal.SIGTERM, cwd=HERE)
+    assert returncode != 0 and "Traceback" not in err, err[-3000:]
     reason = (out / "stopped.txt").read_text()  # the launcher may not relay the ranks' last message
     assert "stopped by SIGTERM" in reason and "--restart" in reason
     cut = _series(out / "bulk.csv")

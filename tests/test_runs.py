@@ -47,6 +47,19 @@ def bpf(*args, **kw):
     return subprocess.run([sys.executable, "-m", "bpf", *args], capture_output=True, text=True, **kw)
 
 
+def interrupt(cmd: list[str], out, sig, timeout: float = 120.0, **popen) -> tuple[int, str]:
+    """Start ``cmd``, send ``sig`` once a few rows of ``out``/bulk.csv are on disk; (exit code, stderr)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if (out / "bulk.csv").exists() and len((out / "bulk.csv").read_text().splitlines()) > 12:
+            break
+        time.sleep(0.02)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=timeout)
+    return proc.returncode, err
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
     case = tmp_path / "case.toml"
@@ -55,16 +68,9 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
     assert full.returncode == 0, full.stderr
 
     out = tmp_path / "cut"
-    proc = subprocess.Popen([sys.executable, "-m", "bpf", "run", str(case), "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # wait until a few steps are on disk
-        if (out / "bulk.csv").exists() and len((out / "bulk.csv").read_text().splitlines()) > 12:
-            break
-        time.sleep(0.02)
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
+    returncode, err = interrupt([sys.executable, "-m", "bpf", "run", str(case), "--out", str(out), "--quiet"],
+                                out, sig, timeout=60)
+    assert returncode == 130, err
     assert f"stopped by {sig.name}" in err and "--restart" in err and "Traceback" not in err
     assert f"stopped by {sig.name}" in (out / "stopped.txt").read_text()
     cut_rows = len(read_series(out / "bulk.csv")["step"])
