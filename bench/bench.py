@@ -120,9 +120,8 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         problem.last_matrix.destroy()
         problem.last_rhs.destroy()
         if k:
-            mumps = tm["analysis"] + tm["factorisation"] + tm["mumps_solve"]
             rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
-                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare, mumps,
+                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare,
                          float(problem.reanalysed), tm["factor_entries"]])
             last = (sol.stress.sigma_xy, float(sol.rigid[0, 2]) if len(sol.rigid) else 0.0)
     rows = np.array(rows)
@@ -132,8 +131,8 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
             "reuse_pattern": reuse, "steps": steps,
             "step_s": r[0], "step_median_s": float(np.median(rows[:, 0])), "blocks_s": r[1], "convert_s": r[2],
             "analysis_s": r[3], "factorisation_s": r[4], "solve_s": r[5], "python_overhead_s": r[6],
-            "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[9],
-            "factor_entries": int(r[10]), "peak_memory_mb": peak_mb(),
+            "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[8],
+            "factor_entries": int(r[9]), "peak_memory_mb": peak_mb(),
             "sigma_xy_last": last[0], "omega0_last": last[1]}
 
 
