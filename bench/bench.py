@@ -96,9 +96,10 @@ def current_mb() -> float:
     return COMM.allreduce(pages * resource.getpagesize() / 2**20, op=MPI.SUM)
 
 
-def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse: bool) -> dict:
+def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse: bool, two_grid: bool = True) -> dict:
     c = case(nx, parts, size=size)
     c["solver"]["reuse_pattern"] = reuse
+    c["accuracy"]["two_grid"] = two_grid
     sim = Simulation(c, COMM)
     problem = sim.problem
     problem.keep_matrix = True
@@ -128,7 +129,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
     r = rows.mean(axis=0)  # means: a re-analysis every few steps is part of the cost of a step
     return {"case": name, "ranks": COMM.size, "nx": nx, "particles": len(parts),
             "unknowns": sim.problem.num_dofs + 2 * sum(sim.particles.counts) + 3 * len(parts),
-            "reuse_pattern": reuse, "steps": steps,
+            "reuse_pattern": reuse, "two_grid": two_grid, "steps": steps,
             "step_s": r[0], "step_median_s": float(np.median(rows[:, 0])), "blocks_s": r[1], "convert_s": r[2],
             "analysis_s": r[3], "factorisation_s": r[4], "solve_s": r[5], "python_overhead_s": r[6],
             "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[8],
@@ -162,6 +163,8 @@ def main() -> None:
     ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
     ap.add_argument("--reuse", choices=("on", "off", "both"), default="on",
                     help="superset sparsity pattern (numeric-only refactorisation): on, off, or both in one run")
+    ap.add_argument("--two-grid", choices=("on", "off", "both"), default="on",
+                    help="two-grid extrapolation ([accuracy] two_grid): on, off, or both in one run")
     args = ap.parse_args()
     PETSc.Log.begin()
     if args.soak:
@@ -173,18 +176,22 @@ def main() -> None:
         if (args.only and name not in args.only) or (not args.only and name == "hundred192"):
             continue
         nx, parts, size = make()
-        for reuse in {"on": (True,), "off": (False,), "both": (False, True)}[args.reuse]:
-            results.append(bench(name, nx, parts, size, args.steps, reuse))
+        choices = {"on": (True,), "off": (False,), "both": (False, True)}
+        for reuse, two_grid in [(r, g) for g in choices[args.two_grid] for r in choices[args.reuse]]:
+            results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid))
             results[-1].update(ordering=args.ordering, blr_tolerance=args.blr)
             if COMM.rank == 0:
                 r = results[-1]
                 print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
-                      f"reuse={'on ' if reuse else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
+                      f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if two_grid else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} peak={r['peak_memory_mb']:.0f}MB", flush=True)
-        if COMM.rank == 0 and args.reuse == "both":
+        if COMM.rank == 0 and args.two_grid == "both" and args.reuse != "both":
+            off, on = results[-2], results[-1]
+            print(f"{name:>8} two-grid extrapolation: step {on['step_s'] / off['step_s']:.2f}x the fine solve alone", flush=True)
+        if COMM.rank == 0 and args.reuse == "both" and args.two_grid != "both":
             off, on = results[-2], results[-1]
             print(f"{name:>8} superset pattern: step {off['step_s'] / on['step_s']:.2f}x faster, "
                   f"factor entries {on['factor_entries'] / off['factor_entries']:.3f}x", flush=True)

@@ -45,6 +45,10 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     },
     "collocation": {
         "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),
+        "wall_correction": (bool, True, "move collocation points inward by the Q2 wall model (bpf.correction)"),
+    },
+    "accuracy": {
+        "two_grid": (bool, True, "also solve on the half-resolution mesh: extrapolate and estimate errors"),
     },
     "repulsion": {
         "enabled": (bool, False, "short-range repulsion between particles (Glowinski et al. 1999)"),
@@ -137,6 +141,13 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
         v = case["mesh"].get(key)
         if isinstance(v, int) and v < 2:
             errors.append(f"mesh.{key} must be at least 2, got {v}")
+    if case["accuracy"].get("two_grid") is True:
+        for key in ("nx", "ny"):
+            v = case["mesh"].get(key)
+            if isinstance(v, int) and v >= 2 and (v % 2 or v < 4):
+                errors.append(f"mesh.{key} = {v}: accuracy.two_grid (the default) also solves on the mesh of half "
+                              "the elements, so nx and ny must be even and at least 4; change the mesh or set "
+                              "[accuracy] two_grid = false")
     t_end = case["time"].get("t_end")
     if isinstance(t_end, float) and t_end < 0:
         errors.append(f"time.t_end must be non-negative, got {t_end!r}")

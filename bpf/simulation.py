@@ -18,14 +18,16 @@ from .frame import Frame
 from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
 from .particles import Ellipse, collocation_count
 from .contact import Repulsion, near_contacts
+from .correction import FLOOR, corrected_points, estimate, extrapolate
 from .problem import FrameProblem, Solution
 from .rigid import RingBlocks
+from .stress import BulkStress
 from .system import MumpsOptions, SolverError
 from .timeint import Kinematics
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
-               "dissipation", "energy_residual", "min_gap"]
-PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings"]
+               "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error"]
+PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings", "omega_error"]
 
 
 class OverlapError(ValueError):
@@ -37,35 +39,66 @@ def frame_from_case(case: dict[str, Any]) -> Frame:
     return Frame(f["length"], f["height"], f["shear_rate"], f["viscosity"])
 
 
-@dataclass
-class Particles:
-    """Shapes, collocation counts and kinematic state of the suspended particles."""
+@dataclass(frozen=True)
+class RingMesh:
+    """How particle boundaries are discretised on one mesh: collocation counts and the wall
+    correction (bpf.correction) for elements of size ``cell`` = (hx, hy)."""
 
-    shapes: list[Ellipse]
     counts: list[int]
-    state: Kinematics
+    cell: tuple[float, float]
+    wall_correction: bool
 
     @classmethod
-    def from_case(cls, case: dict[str, Any], h: float) -> "Particles":
+    def of(cls, shapes: list[Ellipse], cell: tuple[float, float], spacing: float, wall_correction: bool) -> "RingMesh":
+        h = min(cell)
+        return cls([collocation_count(e, h, spacing) for e in shapes], (float(cell[0]), float(cell[1])),
+                   bool(wall_correction))
+
+
+@dataclass
+class Particles:
+    """Shapes and kinematic state of the suspended particles, and their rings on the fine mesh
+    (``mesh``) and, for two-grid extrapolation, on the coarse mesh (``coarse``)."""
+
+    shapes: list[Ellipse]
+    mesh: RingMesh
+    state: Kinematics
+    coarse: RingMesh | None = None
+
+    @classmethod
+    def from_case(cls, case: dict[str, Any], cell: tuple[float, float], coarse_cell: tuple[float, float] | None = None) -> "Particles":
         shapes = [Ellipse(*p["semi_axes"]) for p in case["particle"]]
-        spacing = case["collocation"]["spacing"]
-        counts = [collocation_count(e, h, spacing) for e in shapes]
+        spacing, wall = case["collocation"]["spacing"], case["collocation"]["wall_correction"]
         X = np.array([p["center"] for p in case["particle"]], dtype=float).reshape(-1, 2)
         theta = np.array([p["theta"] for p in case["particle"]], dtype=float)
-        return cls(shapes, counts, Kinematics(X, theta))
+        coarse = RingMesh.of(shapes, coarse_cell, spacing, wall) if coarse_cell else None
+        return cls(shapes, RingMesh.of(shapes, cell, spacing, wall), Kinematics(X, theta), coarse)
+
+    @property
+    def counts(self) -> list[int]:
+        return self.mesh.counts
 
     def __len__(self) -> int:
         return len(self.shapes)
 
     def rings(self, frame: Frame, shift: float, X: np.ndarray | None = None,
-              theta: np.ndarray | None = None) -> RingBlocks:
-        """The rigid rings at the current state (or at centres X and orientations theta)."""
-        X = self.state.X if X is None else X
+              theta: np.ndarray | None = None, mesh: RingMesh | None = None) -> RingBlocks:
+        """The rigid rings at the current state (or at centres X and orientations theta) on
+        ``mesh`` (default: the fine mesh), wall-corrected if the mesh says so."""
+        X = self.state.X if X is None else np.asarray(X, dtype=float)
         theta = self.state.theta if theta is None else theta
-        arms = [e.boundary_offsets(th, m) for e, th, m in zip(self.shapes, theta, self.counts)]
+        mesh = mesh or self.mesh
+        arms = [e.boundary_offsets(th, m) for e, th, m in zip(self.shapes, theta, mesh.counts)]
+        if mesh.wall_correction and arms:
+            normals = np.concatenate([e.normals(th, m) for e, th, m in zip(self.shapes, theta, mesh.counts)])
+            owner = np.repeat(np.arange(len(arms)), [len(a) for a in arms])
+            boundary = X[owner] + np.concatenate(arms)
+            points = corrected_points(boundary, normals, mesh.cell, lambda x: frame.wrap(x, shift)[0])
+            arms = np.split(points - X[owner], np.cumsum([len(a) for a in arms])[:-1])
         return RingBlocks.build(frame, shift, X, arms)
 
-    def predicted(self, frame: Frame, t: float, dt: float, steps: int) -> list[tuple[float, RingBlocks | None]]:
+    def predicted(self, frame: Frame, t: float, dt: float, steps: int,
+                  mesh: RingMesh | None = None) -> list[tuple[float, RingBlocks | None]]:
         """(shift, rings) at t + j dt, j = 1..steps, moving with the last solved velocities (for
         the superset sparsity pattern; exactness is not needed, a miss only costs an analysis)."""
         st = self.state
@@ -74,7 +107,8 @@ class Particles:
         out = []
         for j in range(1, steps + 1):
             shift = frame.shift(t + j * dt)
-            rings = self.rings(frame, shift, st.X + j * dt * U, st.theta - j * dt * omega) if len(self) else None
+            rings = (self.rings(frame, shift, st.X + j * dt * U, st.theta - j * dt * omega, mesh)
+                     if len(self) else None)
             out.append((shift, rings))
         return out
 
@@ -101,6 +135,24 @@ def resolution_warnings(case: dict[str, Any], frame: Frame, h: float) -> list[st
     return out
 
 
+@dataclass
+class Step:
+    """What one time step reports: the fine-mesh fields, and the (extrapolated) numbers with their
+    estimated discretisation errors (NaN without two-grid extrapolation)."""
+
+    shift: float
+    u: Any
+    p: Any
+    stress: BulkStress
+    rigid: np.ndarray  # (N, 3): U, V, ω
+    dissipation: float
+    contact_power: float
+    sigma_xy_error: float
+    n1_error: float
+    omega_error: np.ndarray  # (N,)
+    fine: Solution  # the fine-mesh solve (multipliers, mortar) the fields come from
+
+
 class Simulation:
     """Everything a run needs, built from a validated case."""
 
@@ -110,9 +162,13 @@ class Simulation:
         s = case["solver"]
         mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"],
                              blr_tolerance=s["blr_tolerance"])
-        self.problem = FrameProblem(comm, self.frame, case["mesh"]["nx"], case["mesh"]["ny"], mumps=mumps,
-                                    reuse_pattern=s["reuse_pattern"])
-        self.particles = Particles.from_case(case, self.problem.h)
+        nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]
+        self.problem = FrameProblem(comm, self.frame, nx, ny, mumps=mumps, reuse_pattern=s["reuse_pattern"])
+        self.coarse = None
+        if case["accuracy"]["two_grid"] and case["particle"]:  # (case.validate: nx, ny even)
+            self.coarse = FrameProblem(comm, self.frame, nx // 2, ny // 2, mumps=mumps,
+                                       reuse_pattern=s["reuse_pattern"])
+        self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
         self.warnings = resolution_warnings(case, self.frame, self.problem.h)
@@ -142,24 +198,44 @@ class Simulation:
                                "the mesh, or enable [repulsion]")
         return gap
 
-    def solve(self, t: float) -> Solution:
+    def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra) -> tuple[Solution, float, float]:
+        """One mesh's solve at time t: the solution, its dissipation and the contact power."""
         shift = self.frame.shift(t)
-        rings = loads = extra = None
-        work = 0.0
-        if len(self.particles):
-            rings = self.particles.rings(self.frame, shift)
-            if self.repulsion is not None:
-                p = self.particles
-                loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
-                                                     self.contacts(t)[0])
+        rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
         ahead = self.case["solver"]["lookahead"]
-        sol = self.problem.solve(shift, rings, loads, extra,
-                                 lookahead=lambda: self.particles.predicted(self.frame, t, self.dt, ahead))
+        sol = problem.solve(shift, rings, loads, extra,
+                            lookahead=lambda: self.particles.predicted(self.frame, t, self.dt, ahead, mesh))
+        work = 0.0
         if loads is not None:
             # power of the contact forces on the particles, less what crosses the frame edges
             work = float(np.sum(loads * sol.rigid)) - self.frame.shear_rate * extra[1, 0]
-        sol.contact_power = work  # type: ignore[attr-defined]
-        return sol
+        return sol, problem.dissipation(sol.u), work
+
+    def solve(self, t: float) -> Step:
+        """The step at time t: the fine solve and, with two-grid extrapolation, the coarse one
+        (same particle state and contact loads), combined by bpf.correction."""
+        loads = extra = None
+        if len(self.particles) and self.repulsion is not None:
+            p = self.particles
+            loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
+                                                 self.contacts(t)[0])
+        fine, diss, work = self._solve_on(self.problem, self.particles.mesh, t, loads, extra)
+        n = len(self.particles)
+        if self.coarse is None or n == 0:
+            # without particles the frame's simple shear is exact (error 0); else no estimate
+            err = 0.0 if n == 0 else float("nan")
+            return Step(fine.shift, fine.u, fine.p, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err),
+                        fine)
+        coarse, diss_c, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
+        S = extrapolate(fine.stress.tensor, coarse.stress.tensor)
+        stress = BulkStress(S)
+        rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
+        tau = self.frame.viscosity * self.frame.shear_rate
+        sxy = estimate(fine.stress.sigma_xy, coarse.stress.sigma_xy, stress.sigma_xy - tau, FLOOR["stress"])
+        n1 = estimate(fine.stress.n1, coarse.stress.n1, abs(stress.sigma_xy - tau), FLOOR["stress"])
+        omega = estimate(fine.rigid[:, 2], coarse.rigid[:, 2], rigid[:, 2], FLOOR["omega"]) if n else np.zeros(0)
+        return Step(fine.shift, fine.u, fine.p, stress, rigid, float(extrapolate(diss, diss_c)),
+                    float(extrapolate(work, work_c)), float(sxy), float(n1), np.atleast_1d(omega), fine)
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
@@ -203,16 +279,17 @@ class Simulation:
                         self._checkpoint(checkpoint, *good)
                     sol = self.solve(t)
                     st = sol.stress
-                    diss = self.problem.dissipation(sol.u)
+                    diss = sol.dissipation
                     power = st.sigma_xy * frame.shear_rate * frame.area + sol.contact_power
                     residual = (power - diss) / max(abs(diss), 1e-300)
                     gap = self.check_overlap(t)
                     bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1],
-                                 st.sigma_yx, diss, residual, gap]])
+                                 st.sigma_yx, diss, residual, gap, sol.sigma_xy_error, sol.n1_error]])
                     if parts is not None:
                         rig = sol.rigid
                         parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0],
-                                      rig[i, 1], rig[i, 2], state.crossings[i]] for i in range(len(self.particles))])
+                                      rig[i, 1], rig[i, 2], state.crossings[i], sol.omega_error[i]]
+                                     for i in range(len(self.particles))])
                     written = k
                     if fields is not None and k % every == 0:
                         fields.write(t, sol.u, sol.p)
@@ -270,16 +347,29 @@ class Simulation:
             window = (series["t"] >= t0 - 1e-12) & (series["t"] <= t1 + 1e-12)
             tau = self.frame.viscosity * self.frame.shear_rate
             if np.any(window) and tau != 0:
+                # the discretisation errors of the rows are systematic, not independent: the error
+                # bar of a time average is the average of the rows' error bars (NaN: not estimated)
+                sxy_err = float(np.mean(series["sigma_xy_error"][window]))
+                n1_err = float(np.mean(series["n1_error"][window]))
                 summary.update({
                     "average_window": [t0, t1],
                     "relative_viscosity": float(np.mean(series["sigma_xy"][window]) / tau),
+                    "relative_viscosity_error": _finite(sxy_err / abs(tau)),
                     "mean_sigma_xy": float(np.mean(series["sigma_xy"][window])),
+                    "mean_sigma_xy_error": _finite(sxy_err),
                     "mean_n1": float(np.mean(series["n1"][window])),
+                    "mean_n1_error": _finite(n1_err),
                     "mean_n1_over_eta_gamma_dot": float(np.mean(series["n1"][window]) / tau),
                     "area_fraction": float(sum(e.area for e in self.particles.shapes) / self.frame.area),
+                    "error_estimate": "two-grid" if self.coarse is not None else "none",
                 })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)
+
+
+def _finite(x: float) -> float | None:
+    """JSON has no NaN: an error that was not estimated is null."""
+    return float(x) if np.isfinite(x) else None
 
 
 class Interrupted(RuntimeError):

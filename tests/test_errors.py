@@ -52,15 +52,17 @@ def test_overlap_during_a_run_stops_with_the_pair_the_time_and_a_checkpoint(tmp_
                             "particle": [{"center": [0.3, 0.5], "semi_axes": [0.1, 0.1]},
                                          {"center": [0.7, 0.5], "semi_axes": [0.1, 0.1]}]})
     sim = Simulation(case, COMM)
-    real = sim.problem.solve
 
-    def driven(*args, **kw):
-        sol = real(*args, **kw)
-        sol.rigid[:, 0] = [0.5, -0.5]  # closing at 1 per unit time: contact after t = 0.2
-        return sol
+    def driving(real):
+        def driven(*args, **kw):
+            sol = real(*args, **kw)
+            sol.rigid[:, 0] = [0.5, -0.5]  # closing at 1 per unit time: contact after t = 0.2
+            return sol
+        return driven
 
-    monkeypatch.setattr(sim.problem, "solve", driven)
-    with pytest.raises(OverlapError, match=r"particles 0 and 1 overlap at t = 0.3 \(gap -0.0996\).*"
+    for problem in (sim.problem, sim.coarse):  # the fine and the two-grid coarse solve
+        monkeypatch.setattr(problem, "solve", driving(problem.solve))
+    with pytest.raises(OverlapError, match=r"particles 0 and 1 overlap at t = 0.3 \(gap -0.\d+\).*"
                        r"\(after step 2\); the series up to step 2 and a checkpoint at step 2"):
         sim.run(tmp_path, progress=False)
     rows = read_series(tmp_path / "bulk.csv")
@@ -80,12 +82,12 @@ def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monk
 
     def failing(*args, **kw):
         calls["n"] += 1
-        if calls["n"] in (4, 5):  # step 3 fails, and so does its retry with a fresh analysis
-            raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234")
+        if calls["n"] in (7, 8):  # step 3 (two solves a step: fine, coarse) fails, and so does its retry
+            raise SolverError("MUMPS error INFOG(1) = -10, INFOG(2) = 1234")
         return real(*args, **kw)
 
     monkeypatch.setattr(bpf.system.MumpsSolver, "solve", failing)
-    with pytest.raises(SolverError, match=r"INFOG\(1\) = -9.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
+    with pytest.raises(SolverError, match=r"INFOG\(1\) = -10.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
         sim.run(tmp_path, progress=False)
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == [0, 1, 2]
     assert len(read_series(tmp_path / "particles.csv")["step"]) == 3

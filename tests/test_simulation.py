@@ -80,6 +80,8 @@ def test_translation_invariance_over_one_frame_period(tmp_path):
         series = {}
         for name, centre in STARTS.items():
             c = case([{"center": list(centre), "semi_axes": [0.3, 0.075], "theta": 0.3}], nx=n, dt=0.05, t_end=1.0)
+            # the paper's ring on one mesh (the default two-grid scheme: tests/test_correction.py)
+            c["collocation"]["wall_correction"], c["accuracy"]["two_grid"] = False, False
             series[name] = run_series(c, tmp_path, f"{n}_{name.replace(' ', '_')}")
         ref_p, ref_b = series["centre"]
         dev = np.array([[np.max(np.abs(p[:, 5] - ref_p[:, 5])), np.max(np.abs(p[:, 8] - ref_p[:, 8])),
@@ -146,7 +148,7 @@ def test_repulsion_balances_and_keeps_the_energy_identity(centres):
     loads, extra = sim.repulsion.forces(sim.frame, sim.particles.shapes, sim.particles.state.X,
                                         sim.particles.state.theta, contacts)
     assert np.abs(loads).max() > 1e-3
-    lam = sol.multipliers["c"].reshape(-1, 2)
+    lam = sol.fine.multipliers["c"].reshape(-1, 2)
     rings = sol_rings = sim.particles.rings(sim.frame, sim.frame.shift(t))
     for p in range(2):
         sel = sol_rings.particle == p
@@ -155,6 +157,9 @@ def test_repulsion_balances_and_keeps_the_energy_identity(centres):
         assert -torque == pytest.approx(loads[p, 2], abs=1e-9)
     assert sol.stress.sigma_xy == pytest.approx(sol.stress.sigma_yx, abs=1e-10)
     power = sol.stress.sigma_xy * sim.frame.area + sol.contact_power
-    assert sim.problem.dissipation(sol.u) == pytest.approx(power, rel=1e-9)
+    assert sol.dissipation == pytest.approx(power, rel=1e-9)  # two-grid extrapolated numbers
+    fine = sol.fine
+    power = fine.stress.sigma_xy * sim.frame.area + float(np.sum(loads * fine.rigid)) - extra[1, 0]
+    assert sim.problem.dissipation(fine.u) == pytest.approx(power, rel=1e-9)  # the fine solve alone
     if centres[0][1] > 0.9:
         assert np.any(np.abs(extra) > 0)  # the contact acts across the sliding edge

@@ -1,0 +1,93 @@
+"""Discretisation error of the rigid ring: the wall correction, two-grid extrapolation, error bars.
+
+The rigid ring (eq. 20) converges at first order in h: a Q2 velocity cannot kink inside an
+element, so the fluid next to the ring moves with the particle over a fraction of the cut element
+and the particle acts as if it were larger. Two remedies, used together by default
+(``[collocation] wall_correction``, ``[accuracy] two_grid``), chosen by measurement against the
+body-fitted reference (``scripts/ring_discretisation_study.py``, ``results/ring_discretisation.md``):
+
+**Wall correction.** A one-dimensional model of the cut element gives the displacement of the
+effective wall. Let the ring cross an element of size h at the relative position s ∈ [0, 1]
+along its normal, the fluid on one side in shear with stress τ, the enclosed fluid on the other
+side rigid. The Galerkin Q2 solution is nodally exact at the element ends (1D Green's function),
+its bubble coefficient is fixed by the point load, and the collocation condition u_h(x_k) = U
+then puts the zero of the outer linear profile at
+
+    δ(s) = h q (1 − 3q),   q = s(1 − s),                                   (W)
+
+outside the collocation point: 0 at an element edge, h/12 at most, h/15 on average. bpf moves
+each collocation point inward along the normal until its own δ(s) (per axis, weighted by the
+normal's components squared) brings the effective wall back onto the particle boundary. The
+inset is continuous in the particle position (δ vanishes at element edges), costs nothing at run
+time, and keeps every exact identity (the ring is still rigid, force- and torque-free).
+
+**Two-grid extrapolation.** Each configuration is solved on the run's mesh (h) and on the mesh of
+half the resolution (2h) with the same particle state; first-order Richardson extrapolation
+Q = 2 Q_h − Q_2h is applied to every linear output (particle velocities, the bulk stress tensor,
+the dissipation, the contact power), so the discrete identities hold for the extrapolated numbers
+too (force and torque balance in each solve, ⟨σ_xy⟩ = ⟨σ_yx⟩, the energy identity, by linearity).
+The particles move with the extrapolated velocities.
+
+**Error estimate.** |Q_h − Q_2h| is the first-order estimate of the error of Q_h, a bound for
+that of the extrapolated Q whenever the convergence order is at least about 0.6 (Q's error is
+|Q_h − Q_2h| |1 − 1/(2^p − 1)|). The wall correction leaves an error that is not smooth in h
+(it depends on where the ring sits in its elements), which two meshes cannot see; a relative
+floor measured against the references covers it:
+
+    err(Q) = |Q_h − Q_2h| + ε |Q_particle|,
+
+with Q_particle the particle part (σ − ηγ̇ I for the stress, ω for rotation, U − U_frame for the
+velocity) and ε = ``FLOOR`` per quantity.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+#: Relative error floors ε of the wall-corrected, extrapolated ring (half the largest residual
+#: error measured against the body-fitted references at nx = 64 and 128, so that the true error
+#: stays within twice the estimate; results/ring_discretisation.md).
+FLOOR = {"stress": 0.0045, "omega": 0.002}
+
+
+def wall_offset(points: np.ndarray, normals: np.ndarray, cell: tuple[float, float]) -> np.ndarray:
+    """Displacement δ (eq. W) of the effective wall outside collocation points in the frame.
+
+    ``points`` (M, 2) lie in the frame, ``normals`` (M, 2) are unit outward normals, ``cell`` the
+    element size (hx, hy) of the regular mesh whose lines are x = i hx, y = j hy.
+    """
+    hx, hy = cell
+    sx, sy = np.mod(points[:, 0] / hx, 1.0), np.mod(points[:, 1] / hy, 1.0)
+    qx, qy = sx * (1 - sx), sy * (1 - sy)
+    return normals[:, 0] ** 2 * hx * qx * (1 - 3 * qx) + normals[:, 1] ** 2 * hy * qy * (1 - 3 * qy)
+
+
+def corrected_points(boundary: np.ndarray, normals: np.ndarray, cell: tuple[float, float],
+                     to_frame: Callable[[np.ndarray], np.ndarray], iterations: int = 48) -> np.ndarray:
+    """Collocation points x' = x − d n whose effective wall is the boundary point x: d = δ(x̂').
+
+    ``boundary`` (M, 2) are physical boundary points, ``to_frame`` maps physical points into the
+    frame (the Lees–Edwards map: element positions are those of the mapped points). The residual
+    d − δ(x − d n) is non-decreasing in d (|∂δ/∂n| ≤ |n_x|³ + |n_y|³ ≤ 1), negative at d = 0 and
+    positive at d = h/12, so bisection finds the root (to 2⁻⁴⁸ h/12).
+    """
+    lo = np.zeros(len(boundary))
+    hi = np.full(len(boundary), max(cell) / 12.0)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        above = mid - wall_offset(to_frame(boundary - mid[:, None] * normals), normals, cell) > 0
+        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+    return boundary - (0.5 * (lo + hi))[:, None] * normals
+
+
+def extrapolate(fine, coarse):
+    """First-order Richardson extrapolation 2 Q_h − Q_2h (numbers or arrays)."""
+    return 2.0 * np.asarray(fine, dtype=float) - np.asarray(coarse, dtype=float)
+
+
+def estimate(fine, coarse, particle_part, floor: float):
+    """Error estimate |Q_h − Q_2h| + ε |Q_particle| of the extrapolated value (see the module)."""
+    return (np.abs(np.asarray(fine, dtype=float) - np.asarray(coarse, dtype=float))
+            + floor * np.abs(np.asarray(particle_part, dtype=float)))

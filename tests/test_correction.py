@@ -1,0 +1,153 @@
+"""The wall-corrected ring with two-grid extrapolation (bpf.correction): the wall model against a
+1D Q2 solve, convergence against the body-fitted reference, error estimates that bracket the true
+error, and the exact identities of the extrapolated step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import COMM
+
+from bpf.case import CaseError, validate
+from bpf.correction import corrected_points, wall_offset
+from bpf.frame import Frame
+from bpf.simulation import Simulation
+
+
+def case(particles, nx=32, wall=True, two_grid=True, **frame):
+    f = {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0} | frame
+    return validate({"frame": f, "mesh": {"nx": nx, "ny": nx}, "time": {"dt": 0.01, "t_end": 0.01},
+                     "collocation": {"wall_correction": wall}, "accuracy": {"two_grid": two_grid},
+                     "particle": particles})
+
+
+def q2_wall_1d(s: float, elements: int = 8) -> float:
+    """Effective-wall displacement δ/h of a 1D Q2 Galerkin solve of −u'' = 0 on [0, 1]:
+    u'(0) = 0 (the enclosed fluid), u(1) = 1, a point constraint u(y0) = 0 (Lagrange multiplier)
+    at y0 = (j + s) h inside element j. The outer profile is linear; its zero is the effective wall."""
+    h = 1.0 / elements
+    n = 2 * elements + 1
+    K = np.zeros((n, n))
+    ke = np.array([[7, -8, 1], [-8, 16, -8], [1, -8, 7]]) / (3 * h)  # P2 nodes: left, mid, right
+    for e in range(elements):
+        idx = [2 * e, 2 * e + 1, 2 * e + 2]
+        K[np.ix_(idx, idx)] += ke
+    j = elements // 2
+    t = s
+    row = np.zeros(n)
+    row[[2 * j, 2 * j + 1, 2 * j + 2]] = [(1 - t) * (1 - 2 * t), 4 * t * (1 - t), t * (2 * t - 1)]
+    A = np.zeros((n + 1, n + 1))
+    A[:n, :n], A[n, :n], A[:n, n] = K, row, row
+    b = np.zeros(n + 1)
+    A[n - 1, :] = 0.0
+    A[n - 1, n - 1] = 1.0
+    b[n - 1] = 1.0  # u(1) = 1
+    u = np.linalg.solve(A, b)[:n]
+    slope = (u[-1] - u[-3]) / h  # the last element is outside the cut one: linear
+    y_eff = 1.0 - u[-1] / slope
+    return (y_eff - (j + s) * h) / h
+
+
+@pytest.mark.parametrize("s", [0.0, 0.1, 0.25, 0.5, 0.7, 0.95])
+def test_wall_model_is_the_1d_q2_solution(s):
+    """Eq. (W) of bpf.correction is exactly what a 1D Q2 Galerkin solve with a point constraint gives."""
+    got = q2_wall_1d(s)
+    q = s * (1 - s)
+    assert got == pytest.approx(q * (1 - 3 * q), abs=1e-12)
+    h = 0.1
+    delta = wall_offset(np.array([[0.3, (3 + s) * h]]), np.array([[0.0, 1.0]]), (0.2, h))
+    assert delta[0] == pytest.approx(h * q * (1 - 3 * q), abs=1e-14)
+
+
+def test_corrected_points_put_the_effective_wall_on_the_boundary():
+    """x' + δ(x̂') n = x for points all around an ellipse across the sliding edge."""
+    frame = Frame(1.0, 1.0, 1.0, 1.0)
+    from bpf.particles import Ellipse
+
+    e = Ellipse(0.3, 0.075)
+    r, n = e.boundary_offsets(0.4, 64), e.normals(0.4, 64)
+    x = np.array([0.3, 0.95]) + r
+    wrap = lambda p: frame.wrap(p, 0.3183)[0]  # noqa: E731
+    cell = (1 / 24, 1 / 24)
+    xp = corrected_points(x, n, cell, wrap)
+    residual = xp + wall_offset(wrap(xp), n, cell)[:, None] * n - x
+    assert np.max(np.abs(residual)) < 1e-13
+    depth = np.einsum("ij,ij->i", x - xp, n)
+    assert np.all(depth >= 0) and np.all(depth <= min(cell) / 12 + 1e-15)
+
+
+@pytest.mark.serial_only
+@pytest.mark.parametrize("major, minor, theta", [(0.15, 0.15, 0.0), (0.3, 0.075, np.pi / 2), (0.2, 0.1, np.pi / 4)])
+def test_default_scheme_converges_faster_and_its_error_estimate_brackets_the_error(major, minor, theta):
+    """Against the body-fitted reference at nx = 32 and 64, centre off the mesh lines: the
+    default scheme's error is a fraction of the paper's ring's; the true error stays within twice
+    the estimate (bulk.csv sigma_xy_error, n1_error; particles.csv omega_error)."""
+    from bpf.reference import solve_reference
+
+    ref = solve_reference(1, 1, 1, 1, major, minor, (0.5, 0.5), theta, 0.02, 0.005)
+    p = [{"center": [0.5 + 0.37 / 64, 0.5 + 0.21 / 64], "semi_axes": [major, minor], "theta": theta}]
+    for nx in (32, 64):
+        plain = Simulation(case(p, nx, wall=False, two_grid=False), COMM).solve(0.0)
+        best = Simulation(case(p, nx), COMM).solve(0.0)
+        err_plain = abs(plain.stress.sigma_xy - ref["sigma_xy"])
+        err = abs(best.stress.sigma_xy - ref["sigma_xy"])
+        assert err <= 2 * best.sigma_xy_error, (nx, err, best.sigma_xy_error)
+        assert abs(best.stress.n1 - ref["n1"]) <= 2 * best.n1_error
+        w_err = abs(best.rigid[0, 2] - ref["omega"])
+        assert w_err <= 2 * best.omega_error[0], (nx, w_err, best.omega_error[0])
+        if nx == 64:  # (at 32 the coarse mesh, 16², is pre-asymptotic: only the estimate is checked)
+            assert err < 0.5 * err_plain, (nx, err, err_plain)
+            assert err < 0.006 * (ref["sigma_xy"] - 1.0)  # the paper's ring: 0.8–2.0 % here
+            if theta == np.pi / 2:  # aligned with the flow: the paper's ring 3.0 %, the default 1.8 %
+                assert w_err < 0.7 * abs(plain.rigid[0, 2] - ref["omega"]), (w_err, plain.rigid[0, 2])
+
+
+def test_extrapolated_step_keeps_the_identities():
+    """An ellipse across the sliding edge at a non-zero shift: the extrapolated numbers keep
+    ⟨σ_xy⟩ = ⟨σ_yx⟩ and the energy identity to round-off (both are linear in the two solves)."""
+    c = case([{"center": [0.3, 0.97], "semi_axes": [0.25, 0.08], "theta": 0.4}], nx=24)
+    sim = Simulation(c, COMM)
+    t = 0.3183
+    step = sim.solve(t)
+    st = step.stress
+    assert st.sigma_xy == pytest.approx(st.sigma_yx, abs=1e-10)
+    power = st.sigma_xy * sim.frame.shear_rate * sim.frame.area
+    assert power == pytest.approx(step.dissipation, rel=1e-10)
+    assert np.isfinite(step.sigma_xy_error) and step.sigma_xy_error > 0
+    assert np.all(step.omega_error > 0)
+
+
+def test_two_grid_needs_an_even_mesh():
+    with pytest.raises(CaseError, match=r"mesh.nx = 25: accuracy.two_grid"):
+        validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+                  "mesh": {"nx": 25, "ny": 24}, "time": {"dt": 0.1, "t_end": 1.0}})
+    ok = validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+                   "mesh": {"nx": 25, "ny": 24}, "time": {"dt": 0.1, "t_end": 1.0}, "accuracy": {"two_grid": False}})
+    assert ok["accuracy"]["two_grid"] is False and ok["collocation"]["wall_correction"] is True
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.5])
+def test_default_scheme_is_invariant_under_translation_across_every_edge(shift):
+    """Translating a particle by whole elements of both meshes (two fine elements) across Γ2/Γ4,
+    across Γ3/Γ1 and across a corner changes nothing, at shifts that are whole coarse elements
+    (else the part of the ring above Γ3 re-enters elsewhere in its elements): the wall-corrected
+    rings and both solves are the same up to round-off."""
+    n, t = 24, shift  # γ̇ = H = 1: Δ = t
+    d = 2.0 / n
+    base = np.array([0.5, 0.5]) + np.array([0.31, 0.17]) / n
+    moves = {"right edge": base + [11 * d, 0], "top edge": base + [3 * d, 5 * d], "corner": base + [11 * d, 5 * d]}
+    def step(centre):
+        c = case([{"center": list(centre), "semi_axes": [0.25, 0.08], "theta": 0.4}], nx=n)
+        return Simulation(c, COMM).solve(t)
+    ref = step(base)
+    for name, centre in moves.items():
+        s = step(centre)
+        # Γ2/Γ4 are nodally periodic: exact. The mortar couples Γ3/Γ1 weakly (linear multipliers on
+        # Q2 traces), so a ring across them sees a slightly different discretisation (< 0.3 %, as
+        # for the paper's ring, tests/test_rigid.py)
+        rel = 1e-9 if name == "right edge" else 3e-3
+        assert s.stress.sigma_xy == pytest.approx(ref.stress.sigma_xy, rel=rel), name
+        assert s.rigid[0, 2] == pytest.approx(ref.rigid[0, 2], rel=rel), name
+        if name == "right edge":
+            assert s.stress.n1 == pytest.approx(ref.stress.n1, rel=1e-8, abs=1e-11), name
+            assert s.sigma_xy_error == pytest.approx(ref.sigma_xy_error, rel=1e-6, abs=1e-10), name
