@@ -48,7 +48,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "wall_correction": (bool, True, "move collocation points inward by the Q2 wall model (bpf.correction)"),
     },
     "accuracy": {
-        "two_grid": (bool, True, "also solve on the half-resolution mesh: extrapolate and estimate errors"),
+        "two_grid": (bool, True, "also solve on the half-resolution mesh to estimate every number's error"),
+        "extrapolate": (bool, False, "report the two-grid extrapolation 2 Q_h − Q_2h instead of Q_h"),
     },
     "repulsion": {
         "enabled": (bool, False, "short-range repulsion between particles (Glowinski et al. 1999)"),

@@ -2,42 +2,40 @@
 
 The rigid ring (eq. 20) converges at first order in h: a Q2 velocity cannot kink inside an
 element, so the fluid next to the ring moves with the particle over a fraction of the cut element
-and the particle acts as if it were larger. Two remedies, used together by default
-(``[collocation] wall_correction``, ``[accuracy] two_grid``), chosen by measurement against the
-body-fitted reference (``scripts/ring_discretisation_study.py``, ``results/ring_discretisation.md``):
+and the particle acts as if it were larger. By default (``[collocation] wall_correction``,
+``[accuracy] two_grid``) bpf corrects the ring and estimates the error that remains; the choice
+was made by measurement against the body-fitted references (scripts/ring_discretisation_study.py,
+scripts/dense_vs_lattice_reference.py; the README's Accuracy section).
 
 **Wall correction.** A one-dimensional model of the cut element gives the displacement of the
 effective wall. Let the ring cross an element of size h at the relative position s ∈ [0, 1]
-along its normal, the fluid on one side in shear with stress τ, the enclosed fluid on the other
-side rigid. The Galerkin Q2 solution is nodally exact at the element ends (1D Green's function),
-its bubble coefficient is fixed by the point load, and the collocation condition u_h(x_k) = U
-then puts the zero of the outer linear profile at
+along its normal, the fluid on one side in shear, the enclosed fluid on the other side rigid.
+The Galerkin Q2 solution is nodally exact at the element ends (1D Green's function), its bubble
+coefficient is fixed by the point load, and the collocation condition u_h(x_k) = U then puts
+the zero of the outer linear profile at
 
     δ(s) = h q (1 − 3q),   q = s(1 − s),                                   (W)
 
 outside the collocation point: 0 at an element edge, h/12 at most, h/15 on average. bpf moves
-each collocation point inward along the normal until its own δ(s) (per axis, weighted by the
+each collocation point inward along the normal until its own δ (per axis, weighted by the
 normal's components squared) brings the effective wall back onto the particle boundary. The
-inset is continuous in the particle position (δ vanishes at element edges), costs nothing at run
-time, and keeps every exact identity (the ring is still rigid, force- and torque-free).
+inset is continuous in the particle position, costs nothing at run time, and keeps every exact
+identity (the ring is still rigid, force- and torque-free).
 
-**Two-grid extrapolation.** Each configuration is solved on the run's mesh (h) and on the mesh of
-half the resolution (2h) with the same particle state; first-order Richardson extrapolation
-Q = 2 Q_h − Q_2h is applied to every linear output (particle velocities, the bulk stress tensor,
-the dissipation, the contact power), so the discrete identities hold for the extrapolated numbers
-too (force and torque balance in each solve, ⟨σ_xy⟩ = ⟨σ_yx⟩, the energy identity, by linearity).
-The particles move with the extrapolated velocities.
-
-**Error estimate.** |Q_h − Q_2h| is the first-order estimate of the error of Q_h, a bound for
-that of the extrapolated Q whenever the convergence order is at least about 0.6 (Q's error is
-|Q_h − Q_2h| |1 − 1/(2^p − 1)|). The wall correction leaves an error that is not smooth in h
-(it depends on where the ring sits in its elements), which two meshes cannot see; a relative
-floor measured against the references covers it:
+**Error estimate (two grids).** Each configuration is also solved on the mesh of half the
+resolution (2h) with the same particle state. |Q_h − Q_2h| is the first-order estimate of the
+error of Q_h; the wall-corrected ring also leaves an error that is not smooth in h (it depends
+on where the ring sits in its elements), which two meshes cannot see, so a relative floor
+measured against the references is added:
 
     err(Q) = |Q_h − Q_2h| + ε |Q_particle|,
 
-with Q_particle the particle part (σ − ηγ̇ I for the stress, ω for rotation, U − U_frame for the
-velocity) and ε = ``FLOOR`` per quantity.
+with Q_particle the particle part (σ_xy − ηγ̇ for the stress and N1, ω for rotation) and ε from
+``FLOOR``; ω also gets ε_rate |γ̇| h / a (a the minor semi-axis): in dense frames the rotation
+error of a slowly turning particle is set by its neighbours, not by its own |ω|. ``[accuracy] extrapolate = true`` reports the first-order Richardson extrapolation
+2 Q_h − Q_2h instead (every linear output: velocities, stress tensor, dissipation, contact power,
+so the identities hold by linearity); it is more accurate for isolated particles on fine meshes
+and less accurate in dense frames, where the coarse mesh is pre-asymptotic.
 """
 
 from __future__ import annotations
@@ -46,10 +44,12 @@ from typing import Callable
 
 import numpy as np
 
-#: Relative error floors ε of the wall-corrected, extrapolated ring (half the largest residual
-#: error measured against the body-fitted references at nx = 64 and 128, so that the true error
-#: stays within twice the estimate; results/ring_discretisation.md).
-FLOOR = {"stress": 0.0045, "omega": 0.002}
+#: Relative error floors ε (see the module docstring), per reported value: the wall-corrected
+#: fine solution, or the two-grid extrapolation. Chosen so that the true error stays within twice
+#: the estimate in every case of the README's Accuracy tables (dilute disks and ellipses at
+#: nx = 32–128, dense frames at nx = 64, 128).
+FLOOR = {"fine": {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125},
+         "extrapolated": {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125}}
 
 
 def wall_offset(points: np.ndarray, normals: np.ndarray, cell: tuple[float, float]) -> np.ndarray:

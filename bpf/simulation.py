@@ -227,15 +227,21 @@ class Simulation:
             return Step(fine.shift, fine.u, fine.p, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err),
                         fine)
         coarse, diss_c, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
-        S = extrapolate(fine.stress.tensor, coarse.stress.tensor)
-        stress = BulkStress(S)
-        rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
         tau = self.frame.viscosity * self.frame.shear_rate
-        sxy = estimate(fine.stress.sigma_xy, coarse.stress.sigma_xy, stress.sigma_xy - tau, FLOOR["stress"])
-        n1 = estimate(fine.stress.n1, coarse.stress.n1, abs(stress.sigma_xy - tau), FLOOR["stress"])
-        omega = estimate(fine.rigid[:, 2], coarse.rigid[:, 2], rigid[:, 2], FLOOR["omega"]) if n else np.zeros(0)
-        return Step(fine.shift, fine.u, fine.p, stress, rigid, float(extrapolate(diss, diss_c)),
-                    float(extrapolate(work, work_c)), float(sxy), float(n1), np.atleast_1d(omega), fine)
+        if self.case["accuracy"]["extrapolate"]:
+            stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
+            rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
+            diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, work_c))
+            floor = FLOOR["extrapolated"]
+        else:
+            stress, rigid, floor = fine.stress, fine.rigid, FLOOR["fine"]
+        sxy = estimate(fine.stress.sigma_xy, coarse.stress.sigma_xy, stress.sigma_xy - tau, floor["stress"])
+        n1 = estimate(fine.stress.n1, coarse.stress.n1, abs(stress.sigma_xy - tau), floor["stress"])
+        omega = estimate(fine.rigid[:, 2], coarse.rigid[:, 2], rigid[:, 2], floor["omega"])
+        minor = np.array([e.minor for e in self.particles.shapes])
+        omega = omega + floor["omega_rate"] * abs(self.frame.shear_rate) * self.problem.h / minor
+        return Step(fine.shift, fine.u, fine.p, stress, rigid, diss, work, float(sxy), float(n1),
+                    np.atleast_1d(omega), fine)
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.

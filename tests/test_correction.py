@@ -14,10 +14,10 @@ from bpf.frame import Frame
 from bpf.simulation import Simulation
 
 
-def case(particles, nx=32, wall=True, two_grid=True, **frame):
+def case(particles, nx=32, wall=True, two_grid=True, extrapolate=False, **frame):
     f = {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0} | frame
     return validate({"frame": f, "mesh": {"nx": nx, "ny": nx}, "time": {"dt": 0.01, "t_end": 0.01},
-                     "collocation": {"wall_correction": wall}, "accuracy": {"two_grid": two_grid},
+                     "collocation": {"wall_correction": wall}, "accuracy": {"two_grid": two_grid, "extrapolate": extrapolate},
                      "particle": particles})
 
 
@@ -96,16 +96,18 @@ def test_default_scheme_converges_faster_and_its_error_estimate_brackets_the_err
         w_err = abs(best.rigid[0, 2] - ref["omega"])
         assert w_err <= 2 * best.omega_error[0], (nx, w_err, best.omega_error[0])
         if nx == 64:  # (at 32 the coarse mesh, 16², is pre-asymptotic: only the estimate is checked)
-            assert err < 0.5 * err_plain, (nx, err, err_plain)
+            assert err < 0.65 * err_plain, (nx, err, err_plain)
             assert err < 0.006 * (ref["sigma_xy"] - 1.0)  # the paper's ring: 0.8–2.0 % here
-            if theta == np.pi / 2:  # aligned with the flow: the paper's ring 3.0 %, the default 1.8 %
+            if theta == np.pi / 2:  # aligned with the flow: the paper's ring 3.0 %, the default ~1 %
                 assert w_err < 0.7 * abs(plain.rigid[0, 2] - ref["omega"]), (w_err, plain.rigid[0, 2])
 
 
-def test_extrapolated_step_keeps_the_identities():
-    """An ellipse across the sliding edge at a non-zero shift: the extrapolated numbers keep
-    ⟨σ_xy⟩ = ⟨σ_yx⟩ and the energy identity to round-off (both are linear in the two solves)."""
-    c = case([{"center": [0.3, 0.97], "semi_axes": [0.25, 0.08], "theta": 0.4}], nx=24)
+@pytest.mark.parametrize("extrapolate", [False, True])
+def test_step_keeps_the_identities(extrapolate):
+    """An ellipse across the sliding edge at a non-zero shift: the reported numbers keep
+    ⟨σ_xy⟩ = ⟨σ_yx⟩ and the energy identity to round-off (extrapolated: both are linear in the
+    two solves)."""
+    c = case([{"center": [0.3, 0.97], "semi_axes": [0.25, 0.08], "theta": 0.4}], nx=24, extrapolate=extrapolate)
     sim = Simulation(c, COMM)
     t = 0.3183
     step = sim.solve(t)
@@ -151,3 +153,29 @@ def test_default_scheme_is_invariant_under_translation_across_every_edge(shift):
         if name == "right edge":
             assert s.stress.n1 == pytest.approx(ref.stress.n1, rel=1e-8, abs=1e-11), name
             assert s.sigma_xy_error == pytest.approx(ref.sigma_xy_error, rel=1e-6, abs=1e-10), name
+
+
+@pytest.mark.serial_only
+def test_dense_frame_against_the_lattice_reference():
+    """Ten a_s = 4 ellipses (φ = 31 %, gaps ≥ 0.02, several across the edges) at Δ = 0.37, nx = 32,
+    against the body-fitted lattice reference: the paper's ring is 6 % high in ⟨σ_xy⟩, the
+    wall-corrected ring within 1.5 %, and its error within twice the estimate
+    (scripts/dense_vs_lattice_reference.py: 0.96 % and 0.62 % at nx = 64 for two frames)."""
+    import sys
+    from pathlib import Path
+
+    from bpf.reference_lattice import solve_lattice_reference
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    from lattice_reference_check import random_configuration
+
+    parts = random_configuration(gap=0.02, shift=0.37, seed=3)
+    ref = solve_lattice_reference(1, 1, 1, 1, 0.37, parts, 0.02, 0.005)
+    p = [{"center": list(c), "semi_axes": [b, a], "theta": th} for b, a, c, th in parts]
+    plain = Simulation(case(p, 32, wall=False, two_grid=False), COMM).solve(0.37)
+    best = Simulation(case(p, 32), COMM).solve(0.37)
+    assert plain.stress.sigma_xy / ref["sigma_xy"] - 1 > 0.04
+    err = abs(best.stress.sigma_xy - ref["sigma_xy"])
+    assert err < 0.015 * ref["sigma_xy"]
+    assert err <= 2 * best.sigma_xy_error
+    assert np.all(np.abs(best.rigid[:, 2] - ref["omega"]) <= 2 * best.omega_error)

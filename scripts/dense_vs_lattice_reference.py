@@ -1,0 +1,73 @@
+"""The rigid-ring schemes against the body-fitted lattice reference in dense random frames.
+
+Ten a_s = 4 ellipses (b = 0.2, a = 0.05, φ = 31.4 %) placed at random with gaps ≥ ``--gap``, several
+across the frame edges, at a sliding shift Δ = 0.37 (bpf/reference_lattice.py at h_near = 0.0025,
+converged to ~2e-5 in ⟨σ_xy⟩ and ~5e-5 in ω, scripts/lattice_reference_check.py). For nx = 32,
+64, 128 prints the ⟨σ_xy⟩ error, the largest |ω_i error|, the N1 error for the paper's ring
+(plain), bpf's default (the wall-corrected ring with the two-grid error estimate) and the same
+with [accuracy] extrapolate = true, and for the last two the ratio of each true error to its
+estimate. Writes results/dense_vs_lattice_reference.csv.
+
+Run: docker/run python3 scripts/dense_vs_lattice_reference.py [--seeds 3 4] [--gap 0.02]
+"""
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+from mpi4py import MPI
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from lattice_reference_check import random_configuration  # noqa: E402
+
+from bpf.case import validate  # noqa: E402
+from bpf.reference_lattice import solve_lattice_reference  # noqa: E402
+from bpf.simulation import Simulation  # noqa: E402
+
+SHIFT = 0.37
+SCHEMES = {"plain": (False, False, False), "default": (True, True, False), "extrapolated": (True, True, True)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, nargs="+", default=[3, 4])
+    ap.add_argument("--gap", type=float, default=0.02)
+    ap.add_argument("--meshes", type=int, nargs="+", default=[32, 64, 128])
+    ap.add_argument("--out", type=Path, default=Path("results/dense_vs_lattice_reference.csv"))
+    args = ap.parse_args()
+    rows = []
+    for seed in args.seeds:
+        parts = random_configuration(gap=args.gap, shift=SHIFT, seed=seed)
+        ref = solve_lattice_reference(1, 1, 1, 1, SHIFT, parts, 0.01, 0.0025)
+        for n in args.meshes:
+            for scheme, (wall, two, extrapolate) in SCHEMES.items():
+                case = validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+                                 "mesh": {"nx": n, "ny": n}, "time": {"dt": 0.01, "t_end": 0.01},
+                                 "collocation": {"wall_correction": wall}, "accuracy": {"two_grid": two, "extrapolate": extrapolate},
+                                 "particle": [{"center": list(c), "semi_axes": [b, a], "theta": th}
+                                              for b, a, c, th in parts]})
+                s = Simulation(case, MPI.COMM_WORLD).solve(SHIFT)  # γ̇ = H = 1: Δ = t
+                dw = s.rigid[:, 2] - ref["omega"]
+                row = dict(seed=seed, gap=args.gap, nx=n, scheme=scheme, sigma_xy=s.stress.sigma_xy,
+                           sigma_xy_ref=ref["sigma_xy"], sigma_xy_error=s.sigma_xy_error, n1=s.stress.n1,
+                           n1_ref=ref["n1"], n1_error=s.n1_error, max_omega_err=float(np.max(np.abs(dw))),
+                           max_omega_err_over_estimate=float(np.max(np.abs(dw) / s.omega_error)))
+                rows.append(row)
+                print(f"seed {seed} nx {n:4d} {scheme:>8}: σ_xy err {s.stress.sigma_xy / ref['sigma_xy'] - 1:+.3%} "
+                      f"(particle part {(s.stress.sigma_xy - ref['sigma_xy']) / (ref['sigma_xy'] - 1):+.3%}) "
+                      f"max|Δω| {row['max_omega_err']:.4f} N1 err {s.stress.n1 - ref['n1']:+.4f}"
+                      + (f"  err/est σ {abs(s.stress.sigma_xy - ref['sigma_xy']) / s.sigma_xy_error:.2f} "
+                         f"ω {row['max_omega_err_over_estimate']:.2f} N1 {abs(s.stress.n1 - ref['n1']) / s.n1_error:.2f}"
+                         if two else ""), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with open(args.out, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+if __name__ == "__main__":
+    main()
