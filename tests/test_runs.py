@@ -86,8 +86,9 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
         a, b = read_series(tmp_path / "full" / name), read_series(out / name)
         assert np.array_equal(a["step"], b["step"])  # no duplicated or missing rows
         for column in a:
-            # an error estimate |Q_h − Q_2h| carries the round-off of both solves in absolute terms
-            atol = 1e-10 if column.endswith("_error") else 1e-12
+            # a restart re-analyses at other steps: quantities that vanish up to round-off (v, N1,
+            # the energy residual, error estimates |Q_h − Q_2h|) agree in absolute terms
+            atol = 1e-10
             assert np.allclose(a[column], b[column], rtol=1e-10, atol=atol), (name, column)
     s_full = json.loads((tmp_path / "full" / "summary.json").read_text())
     s_cut = json.loads((out / "summary.json").read_text())

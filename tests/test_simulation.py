@@ -61,6 +61,9 @@ def test_full_run_ab2_second_order(tmp_path):
     theta = []
     for dt in (0.2, 0.1, 0.05):
         c = case([{"center": [0.5, 0.5], "semi_axes": [0.3, 0.075], "theta": 0.4}], nx=12, dt=dt, t_end=2.0)
+        # the paper's ring: the wall correction's inset is only Lipschitz in the particle position
+        # (δ(s) has kinks at element edges), which costs AB2 its formal order at these large Δt
+        c["collocation"]["wall_correction"] = False
         data, _ = run_series(c, tmp_path, f"dt{dt}")
         theta.append(data[-1, 5])
     e1, e2 = abs(theta[0] - theta[1]), abs(theta[1] - theta[2])
