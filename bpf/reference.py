@@ -86,6 +86,41 @@ def _classify_curves(gmsh, L, H, tol, mirror):
     return left, right, bottom, top, diag, part
 
 
+def _perimeter(major, minor):
+    """Ramanujan's approximation of an ellipse's perimeter (for the size field's sampling)."""
+    return math.pi * (3 * (major + minor) - math.sqrt((3 * major + minor) * (major + 3 * minor)))
+
+
+def _boundary_size_field(gmsh, curves, perimeter, h_far, h_near):
+    """Element size h_near on ``curves`` growing with slope 0.3 to h_far (h_far everywhere if none)."""
+    if not curves:
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h_far)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", h_far)
+        return
+    fd = gmsh.model.mesh.field.add("Distance")
+    gmsh.model.mesh.field.setNumbers(fd, "CurvesList", curves)
+    gmsh.model.mesh.field.setNumber(fd, "Sampling", int(8 * perimeter / h_near) + 50)
+    ft = gmsh.model.mesh.field.add("Threshold")
+    gmsh.model.mesh.field.setNumber(ft, "InField", fd)
+    gmsh.model.mesh.field.setNumber(ft, "SizeMin", h_near)
+    gmsh.model.mesh.field.setNumber(ft, "SizeMax", h_far)
+    gmsh.model.mesh.field.setNumber(ft, "DistMin", 0.0)
+    gmsh.model.mesh.field.setNumber(ft, "DistMax", max(h_far - h_near, 0.0) / 0.3)
+    gmsh.model.mesh.field.setAsBackgroundMesh(ft)
+
+
+def _p2_arrays(tags, coords, enodes):
+    """Node coordinates (n, 2) and 6-node cells (gmsh order) of the nodes a gmsh P2 mesh uses."""
+    coords = np.asarray(coords, dtype=np.float64).reshape(-1, 3)[:, :2]
+    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    cells = index[np.asarray(enodes, dtype=np.int64)].reshape(-1, 6)
+    used = np.unique(cells)
+    remap = np.full(len(coords), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return coords[used].copy(), remap[cells]
+
+
 def _build_mesh_arrays(L, H, major, minor, center, theta, h_far, h_near, mirror, verbose):
     """Return (x [n,2], cells [m,6] in dolfinx P2 order) of the fluid region."""
     import gmsh
@@ -126,22 +161,7 @@ def _build_mesh_arrays(L, H, major, minor, center, theta, h_far, h_near, mirror,
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
         gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
-        if has_particle:
-            perim = math.pi * (3 * (major + minor)
-                               - math.sqrt((3 * major + minor) * (major + 3 * minor)))
-            fd = gmsh.model.mesh.field.add("Distance")
-            gmsh.model.mesh.field.setNumbers(fd, "CurvesList", part)
-            gmsh.model.mesh.field.setNumber(fd, "Sampling", int(8 * perim / h_near) + 50)
-            ft = gmsh.model.mesh.field.add("Threshold")
-            gmsh.model.mesh.field.setNumber(ft, "InField", fd)
-            gmsh.model.mesh.field.setNumber(ft, "SizeMin", h_near)
-            gmsh.model.mesh.field.setNumber(ft, "SizeMax", h_far)
-            gmsh.model.mesh.field.setNumber(ft, "DistMin", 0.0)
-            gmsh.model.mesh.field.setNumber(ft, "DistMax", max(h_far - h_near, 0.0) / 0.3)
-            gmsh.model.mesh.field.setAsBackgroundMesh(ft)
-        else:
-            gmsh.option.setNumber("Mesh.MeshSizeMax", h_far)
-            gmsh.option.setNumber("Mesh.MeshSizeMin", h_far)
+        _boundary_size_field(gmsh, part if has_particle else [], _perimeter(major, minor), h_far, h_near)
         gmsh.option.setNumber("Mesh.Algorithm", 6)
         gmsh.model.mesh.generate(2)
         gmsh.model.mesh.setOrder(2)
@@ -150,14 +170,7 @@ def _build_mesh_arrays(L, H, major, minor, center, theta, h_far, h_near, mirror,
     finally:
         gmsh.finalize()
 
-    coords = np.asarray(coords, dtype=np.float64).reshape(-1, 3)[:, :2]
-    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(len(tags))
-    cells = index[np.asarray(enodes, dtype=np.int64)].reshape(-1, 6)
-    used = np.unique(cells)
-    remap = np.full(len(coords), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    x, cells = coords[used].copy(), remap[cells]
+    x, cells = _p2_arrays(tags, coords, enodes)
 
     if mirror:
         on_diag = np.abs(x[:, 0] - x[:, 1]) < tol
@@ -216,7 +229,71 @@ def _lu_solve(M, rhs):
         sol += z.array
     ksp.destroy()
     A.destroy()
+    b.destroy()
+    z.destroy()
     return sol
+
+
+def _solve_eliminated(K, T, g):
+    """Solve K x = r with x = T z + g, r = 0 on the columns of T (T^T K T z = -T^T K g).
+
+    Returns z, x, the full residual r = K x (the nodal reactions at the constrained dofs) and the
+    relative residual of the reduced system."""
+    Tt = T.T.tocsr()
+    rhs = -(Tt @ (K @ g))
+    z = _lu_solve((Tt @ K @ T).tocsr(), rhs)
+    xs = T @ z + g
+    res = K @ xs
+    return z, xs, res, float(np.linalg.norm(Tt @ res) / max(np.linalg.norm(rhs), 1e-300))
+
+
+class TaylorHood:
+    """P2/P1 Stokes on given second-order triangles (serial): the full matrix K (scipy, no
+    boundary conditions, velocity blocked (x, y) per node, then pressure) and functionals."""
+
+    def __init__(self, x, cells, eta):
+        from mpi4py import MPI
+        from petsc4py import PETSc
+        import basix.ufl
+        import ufl
+        import dolfinx.fem as fem
+        import dolfinx.fem.petsc  # noqa: F401
+        import dolfinx.mesh as dmesh
+
+        cel = basix.ufl.element("Lagrange", "triangle", 2, shape=(2,))
+        self.mesh = msh = dmesh.create_mesh(MPI.COMM_SELF, cells, x, ufl.Mesh(cel))
+        self.V = fem.functionspace(msh, ("Lagrange", 2, (2,)))
+        self.Q = fem.functionspace(msh, ("Lagrange", 1))
+        u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
+        p = ufl.TrialFunction(self.Q)
+        self._eta = fem.Constant(msh, PETSc.ScalarType(eta))
+        A = _petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(2 * self._eta * ufl.inner(_eps(u), _eps(v)) * ufl.dx)))
+        B = _petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(-p * ufl.div(v) * ufl.dx)))
+        self.K = sp.bmat([[A, B], [B.T, None]], format="csr")
+
+    def dissipation(self, velocity):
+        """∫ 2η D(u):D(u) dA of the velocity with (blocked) coefficients ``velocity``."""
+        import ufl
+        import dolfinx.fem as fem
+
+        uh = fem.Function(self.V)
+        uh.x.array[: len(velocity)] = velocity
+        uh.x.scatter_forward()
+        return float(fem.assemble_scalar(fem.form(2 * self._eta * ufl.inner(_eps(uh), _eps(uh)) * ufl.dx)))
+
+    def area(self):
+        """The discrete fluid area."""
+        from petsc4py import PETSc
+        import ufl
+        import dolfinx.fem as fem
+
+        return float(fem.assemble_scalar(fem.form(fem.Constant(self.mesh, PETSc.ScalarType(1.0)) * ufl.dx)))
+
+
+def _eps(w):
+    import ufl
+
+    return ufl.sym(ufl.grad(w))
 
 
 def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_far, h_near,
@@ -239,12 +316,7 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
       fluid_area, phi_mesh   discrete fluid area and 1 - fluid_area/(L H)
       ndofs, ndofs_reduced, ncells, residual (relative, of the reduced system)
     """
-    from mpi4py import MPI
-    from petsc4py import PETSc
-    import basix.ufl
-    import ufl
     import dolfinx.fem as fem
-    import dolfinx.fem.petsc  # noqa: F401
     import dolfinx.mesh as dmesh
 
     L, H, gdot, eta = float(L), float(H), float(shear_rate), float(viscosity)
@@ -268,20 +340,8 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
 
     x, cells = _build_mesh_arrays(L, H, major, minor, (X, Y), theta, h_far, h_near, mirror,
                                   verbose)
-    cel = basix.ufl.element("Lagrange", "triangle", 2, shape=(2,))
-    msh = dmesh.create_mesh(MPI.COMM_SELF, cells, x, ufl.Mesh(cel))
-
-    V = fem.functionspace(msh, ("Lagrange", 2, (2,)))
-    Q = fem.functionspace(msh, ("Lagrange", 1))
-    u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    p = ufl.TrialFunction(Q)
-    c_eta = fem.Constant(msh, PETSc.ScalarType(eta))
-    eps = lambda w: ufl.sym(ufl.grad(w))  # noqa: E731
-    a00 = fem.form(2 * c_eta * ufl.inner(eps(u), eps(v)) * ufl.dx)
-    a01 = fem.form(-p * ufl.div(v) * ufl.dx)
-    A = _petsc_to_scipy(fem.petsc.assemble_matrix(a00))
-    B = _petsc_to_scipy(fem.petsc.assemble_matrix(a01))
-    K = sp.bmat([[A, B], [B.T, None]], format="csr")
+    th = TaylorHood(x, cells, eta)
+    msh, V, Q, K = th.mesh, th.V, th.Q, th.K
 
     nn = V.dofmap.index_map.size_local
     nq = Q.dofmap.index_map.size_local
@@ -354,13 +414,7 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
     g[:nV] = shift.ravel()
 
     # ---- solve --------------------------------------------------------------------------
-    Tt = T.T.tocsr()
-    M = (Tt @ K @ T).tocsr()
-    rhs = -(Tt @ (K @ g))
-    z = _lu_solve(M, rhs)
-    xs = T @ z + g
-    res = K @ xs
-    rnorm = np.linalg.norm(Tt @ res) / max(np.linalg.norm(rhs), 1e-300)
+    z, xs, res, rnorm = _solve_eliminated(K, T, g)
 
     rv = res[:nV].reshape(nn, 2)
     top_all, right_all = on_t, on_r
@@ -374,12 +428,7 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
     else:
         omega, force, torque = float("nan"), np.zeros(2), 0.0
 
-    uh = fem.Function(V)
-    uh.x.array[:nV] = xs[:nV]
-    uh.x.scatter_forward()
-    diss = msh.comm.allreduce(fem.assemble_scalar(
-        fem.form(2 * c_eta * ufl.inner(eps(uh), eps(uh)) * ufl.dx)), op=MPI.SUM)
-    area = fem.assemble_scalar(fem.form(fem.Constant(msh, PETSc.ScalarType(1.0)) * ufl.dx))
+    diss, area = th.dissipation(xs[:nV]), th.area()
 
     return {
         "omega": omega,

@@ -13,19 +13,15 @@ Run: docker/run python3 scripts/dense_vs_lattice_reference.py [--seeds 3 4] [--g
 
 import argparse
 import csv
-import sys
 from pathlib import Path
 
 from mpi4py import MPI
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from lattice_reference_check import random_configuration  # noqa: E402
-
-from bpf.case import validate  # noqa: E402
-from bpf.reference_lattice import solve_lattice_reference  # noqa: E402
-from bpf.simulation import Simulation  # noqa: E402
+from bpf.case import validate
+from bpf.reference_lattice import random_lattice_configuration, solve_lattice_reference
+from bpf.simulation import Simulation
 
 SHIFT = 0.37
 SCHEMES = {"plain": (False, False, False), "default": (True, True, False), "extrapolated": (True, True, True)}
@@ -40,7 +36,7 @@ def main() -> None:
     args = ap.parse_args()
     rows = []
     for seed in args.seeds:
-        parts = random_configuration(gap=args.gap, shift=SHIFT, seed=seed)
+        parts = random_lattice_configuration(1.0, 1.0, SHIFT, 10, 0.2, 0.05, args.gap, seed)
         ref = solve_lattice_reference(1, 1, 1, 1, SHIFT, parts, 0.01, 0.0025)
         for n in args.meshes:
             for scheme, (wall, two, extrapolate) in SCHEMES.items():

@@ -18,26 +18,14 @@ import time
 
 import numpy as np
 
-from bpf.reference_lattice import check_configuration, solve_lattice_reference
+from bpf.reference_lattice import check_configuration, random_lattice_configuration, solve_lattice_reference
 
 ETA = GDOT = L = H = 1.0
 
 
-def random_configuration(n=10, b=0.2, a=0.05, gap=0.02, shift=0.37, seed=3, tries=20000):
-    """Random sequential addition of n ellipses (uniform centres and angles) with gaps >= gap."""
-    rng = np.random.default_rng(seed)
-    parts = []
-    for _ in range(tries):
-        if len(parts) == n:
-            return parts
-        cand = (b, a, (float(rng.uniform(0, L)), float(rng.uniform(0, H))),
-                float(rng.uniform(0, math.pi)))
-        try:
-            check_configuration(L, H, shift, parts + [cand], h_near=0.01, min_gap=gap)
-        except ValueError:
-            continue
-        parts.append(cand)
-    raise RuntimeError(f"placed only {len(parts)} of {n} particles")
+def random_configuration(n=10, b=0.2, a=0.05, gap=0.02, shift=0.37, seed=3):
+    """The dense frame of this script: n ellipses with gaps >= gap at the given shift."""
+    return random_lattice_configuration(L, H, shift, n, b, a, gap, seed)
 
 
 def across_edges(parts, b):

@@ -161,15 +161,9 @@ def test_dense_frame_against_the_lattice_reference():
     against the body-fitted lattice reference: the paper's ring is 6 % high in ⟨σ_xy⟩, the
     wall-corrected ring within 1.5 %, and its error within twice the estimate
     (scripts/dense_vs_lattice_reference.py: 0.96 % and 0.62 % at nx = 64 for two frames)."""
-    import sys
-    from pathlib import Path
+    from bpf.reference_lattice import random_lattice_configuration, solve_lattice_reference
 
-    from bpf.reference_lattice import solve_lattice_reference
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-    from lattice_reference_check import random_configuration
-
-    parts = random_configuration(gap=0.02, shift=0.37, seed=3)
+    parts = random_lattice_configuration(1.0, 1.0, 0.37, 10, 0.2, 0.05, 0.02, seed=3)
     ref = solve_lattice_reference(1, 1, 1, 1, 0.37, parts, 0.02, 0.005)
     p = [{"center": list(c), "semi_axes": [b, a], "theta": th} for b, a, c, th in parts]
     plain = Simulation(case(p, 32, wall=False, two_grid=False), COMM).solve(0.37)
