@@ -109,8 +109,19 @@ def _boundary_size_field(gmsh, curves, perimeter, h_far, h_near):
     gmsh.model.mesh.field.setAsBackgroundMesh(ft)
 
 
-def _p2_arrays(tags, coords, enodes):
-    """Node coordinates (n, 2) and 6-node cells (gmsh order) of the nodes a gmsh P2 mesh uses."""
+def _mesh_p2(gmsh, curves, perimeter, h_far, h_near):
+    """Mesh the synchronised gmsh model with second-order triangles, h_near on ``curves``
+    (see _boundary_size_field); the node coordinates (n, 2) and 6-node cells (gmsh order) of
+    the nodes the mesh uses."""
+    gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+    _boundary_size_field(gmsh, curves, perimeter, h_far, h_near)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)
+    gmsh.model.mesh.generate(2)
+    gmsh.model.mesh.setOrder(2)
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    _, enodes = gmsh.model.mesh.getElementsByType(9)
     coords = np.asarray(coords, dtype=np.float64).reshape(-1, 3)[:, :2]
     index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
     index[tags.astype(np.int64)] = np.arange(len(tags))
@@ -158,19 +169,9 @@ def _build_mesh_arrays(L, H, major, minor, center, theta, h_far, h_near, mirror,
                                         [1, 0, 0, L, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1])
             gmsh.model.mesh.setPeriodic(1, top, bottom,
                                         [1, 0, 0, 0, 0, 1, 0, H, 0, 0, 1, 0, 0, 0, 0, 1])
-        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
-        _boundary_size_field(gmsh, part if has_particle else [], _perimeter(major, minor), h_far, h_near)
-        gmsh.option.setNumber("Mesh.Algorithm", 6)
-        gmsh.model.mesh.generate(2)
-        gmsh.model.mesh.setOrder(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        _, enodes = gmsh.model.mesh.getElementsByType(9)
+        x, cells = _mesh_p2(gmsh, part if has_particle else [], _perimeter(major, minor), h_far, h_near)
     finally:
         gmsh.finalize()
-
-    x, cells = _p2_arrays(tags, coords, enodes)
 
     if mirror:
         on_diag = np.abs(x[:, 0] - x[:, 1]) < tol

@@ -85,7 +85,7 @@ from scipy.spatial import cKDTree
 
 __all__ = ["solve_lattice_reference", "lattice_images", "check_configuration", "random_lattice_configuration"]
 
-from .reference import _PERM_TRI6, TaylorHood, _boundary_size_field, _p2_arrays, _perimeter, _solve_eliminated
+from .reference import _PERM_TRI6, TaylorHood, _mesh_p2, _perimeter, _solve_eliminated
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,11 +318,6 @@ def _set_periodic(gmsh, L, H, delta, tol):
     return particle_curves
 
 
-def _size_field(gmsh, curves, images, h_far, h_near):
-    _boundary_size_field(gmsh, curves, max((_perimeter(im["b"], im["a"]) for im in images), default=0.0),
-                         h_far, h_near)
-
-
 def _build_mesh_arrays(L, H, delta, images, h_far, h_near, verbose):
     """(x [n,2], cells [m,6] in dolfinx P2 order, number of surfaces) of the frame's fluid."""
     import gmsh
@@ -349,19 +344,10 @@ def _build_mesh_arrays(L, H, delta, images, h_far, h_near, verbose):
         occ.synchronize()
         pieces = len(gmsh.model.getEntities(2))
         curves = _set_periodic(gmsh, L, H, delta, tol)
-        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
-        _size_field(gmsh, curves, images, h_far, h_near)
-        gmsh.option.setNumber("Mesh.Algorithm", 6)
-        gmsh.model.mesh.generate(2)
-        gmsh.model.mesh.setOrder(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        _, enodes = gmsh.model.mesh.getElementsByType(9)
+        perimeter = max((_perimeter(im["b"], im["a"]) for im in images), default=0.0)
+        x, cells = _mesh_p2(gmsh, curves, perimeter, h_far, h_near)
     finally:
         gmsh.finalize()
-
-    x, cells = _p2_arrays(tags, coords, enodes)
     return x, cells[:, _PERM_TRI6], pieces
 
 
