@@ -235,6 +235,17 @@ def _lu_solve(M, rhs):
     return sol
 
 
+def _master_entries(nodes, master, col):
+    """Entries (rows, cols, values: lists of arrays) of T that give both velocity components of
+    ``nodes`` the value of their master's columns ``col[master]`` (masters without a column, i.e.
+    fixed by the gauge, give none)."""
+    mc = col[master[nodes]]
+    keep = mc >= 0
+    rows = [2 * nodes[keep] + comp for comp in (0, 1)]
+    cols = [mc[keep] + comp for comp in (0, 1)]
+    return rows, cols, [np.ones(keep.sum()), np.ones(keep.sum())]
+
+
 def _solve_eliminated(K, T, g):
     """Solve K x = r with x = T z + g, r = 0 on the columns of T (T^T K T z = -T^T K g).
 
@@ -390,14 +401,7 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
     col_om = ncol_u if has_particle else -1
     ncol_v = ncol_u + (1 if has_particle else 0)
 
-    rows, cols, vals = [], [], []
-    nonrig = np.flatnonzero(~rigid)
-    mc = col[master[nonrig]]
-    keep = mc >= 0
-    for comp in (0, 1):
-        rows.append(2 * nonrig[keep] + comp)
-        cols.append(mc[keep] + comp)
-        vals.append(np.ones(keep.sum()))
+    rows, cols, vals = _master_entries(np.flatnonzero(~rigid), master, col)
     if has_particle:
         ri = np.flatnonzero(rigid)
         rows += [2 * ri, 2 * ri + 1]

@@ -85,7 +85,7 @@ from scipy.spatial import cKDTree
 
 __all__ = ["solve_lattice_reference", "lattice_images", "check_configuration", "random_lattice_configuration"]
 
-from .reference import _PERM_TRI6, TaylorHood, _mesh_p2, _perimeter, _solve_eliminated
+from .reference import _PERM_TRI6, TaylorHood, _master_entries, _mesh_p2, _perimeter, _solve_eliminated
 
 
 # --------------------------------------------------------------------------------------------
@@ -417,14 +417,8 @@ def _constraint_matrix(xv, xq, rigid_img, vmaster, vn, qmaster, images, centers,
         pcol[i, 3 - k:] = ncol + np.arange(k)
         ncol += k
 
-    rows, cols, vals = [], [], []
     nr = np.flatnonzero(~rigid)
-    mc = col[vmaster[nr]]
-    keep = mc >= 0
-    for comp in (0, 1):
-        rows.append(2 * nr[keep] + comp)
-        cols.append(mc[keep] + comp)
-        vals.append(np.ones(keep.sum()))
+    rows, cols, vals = _master_entries(nr, vmaster, col)
     g = np.zeros(nV + nq)
     g[2 * nr] = vn[nr] * gdot * H
 
