@@ -44,12 +44,11 @@ from typing import Callable
 
 import numpy as np
 
-#: Relative error floors ε (see the module docstring), per reported value: the wall-corrected
-#: fine solution, or the two-grid extrapolation. Chosen so that the true error stays within twice
+#: Relative error floors ε (see the module docstring), for the wall-corrected fine solution and
+#: for the two-grid extrapolation alike. Chosen so that the true error stays within twice
 #: the estimate in every case of the README's Accuracy tables (dilute disks and ellipses at
 #: nx = 32–128, dense frames at nx = 64, 128).
-FLOOR = {"fine": {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125},
-         "extrapolated": {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125}}
+FLOOR = {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125}
 
 
 def wall_offset(points: np.ndarray, normals: np.ndarray, cell: tuple[float, float]) -> np.ndarray:
@@ -87,7 +86,19 @@ def extrapolate(fine, coarse):
     return 2.0 * np.asarray(fine, dtype=float) - np.asarray(coarse, dtype=float)
 
 
-def estimate(fine, coarse, particle_part, floor: float):
-    """Error estimate |Q_h − Q_2h| + ε |Q_particle| of the extrapolated value (see the module)."""
+def estimate(fine, coarse, particle_part, floor: float, absolute=0.0):
+    """Error estimate |Q_h − Q_2h| + ε |Q_particle| (+ an absolute floor) of a reported value."""
     return (np.abs(np.asarray(fine, dtype=float) - np.asarray(coarse, dtype=float))
-            + floor * np.abs(np.asarray(particle_part, dtype=float)))
+            + floor * np.abs(np.asarray(particle_part, dtype=float)) + absolute)
+
+
+def step_errors(fine, coarse, stress, rigid: np.ndarray, viscosity: float, shear_rate: float, h: float,
+                minor: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """Estimated errors of the reported ⟨σ_xy⟩, N1 and ω_i (``stress``, ``rigid``) from the fine
+    and coarse solves (bpf.problem.Solution); ``minor`` are the particles' minor semi-axes."""
+    particle_stress = stress.sigma_xy - viscosity * shear_rate
+    sxy = estimate(fine.stress.sigma_xy, coarse.stress.sigma_xy, particle_stress, FLOOR["stress"])
+    n1 = estimate(fine.stress.n1, coarse.stress.n1, particle_stress, FLOOR["stress"])
+    omega = estimate(fine.rigid[:, 2], coarse.rigid[:, 2], rigid[:, 2], FLOOR["omega"],
+                     FLOOR["omega_rate"] * abs(shear_rate) * h / np.asarray(minor, dtype=float))
+    return float(sxy), float(n1), np.atleast_1d(omega)

@@ -18,7 +18,7 @@ from .frame import Frame
 from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
 from .particles import Ellipse, collocation_count
 from .contact import Repulsion, near_contacts
-from .correction import FLOOR, corrected_points, estimate, extrapolate
+from .correction import corrected_points, extrapolate, step_errors
 from .problem import FrameProblem, Solution
 from .rigid import RingBlocks
 from .stress import BulkStress
@@ -137,12 +137,11 @@ def resolution_warnings(case: dict[str, Any], frame: Frame, h: float) -> list[st
 
 @dataclass
 class Step:
-    """What one time step reports: the fine-mesh fields, and the (extrapolated) numbers with their
-    estimated discretisation errors (NaN without two-grid extrapolation)."""
+    """What one time step reports: the fine-mesh solve and its fields, the reported numbers (the
+    fine ones, or their two-grid extrapolation) and their estimated discretisation errors (NaN
+    without the two-grid solve)."""
 
-    shift: float
-    u: Any
-    p: Any
+    fine: Solution  # the fine-mesh solve (multipliers, mortar) the fields come from
     stress: BulkStress
     rigid: np.ndarray  # (N, 3): U, V, ω
     dissipation: float
@@ -150,7 +149,18 @@ class Step:
     sigma_xy_error: float
     n1_error: float
     omega_error: np.ndarray  # (N,)
-    fine: Solution  # the fine-mesh solve (multipliers, mortar) the fields come from
+
+    @property
+    def shift(self) -> float:
+        return self.fine.shift
+
+    @property
+    def u(self):
+        return self.fine.u
+
+    @property
+    def p(self):
+        return self.fine.p
 
 
 class Simulation:
@@ -224,24 +234,16 @@ class Simulation:
         if self.coarse is None or n == 0:
             # without particles the frame's simple shear is exact (error 0); else no estimate
             err = 0.0 if n == 0 else float("nan")
-            return Step(fine.shift, fine.u, fine.p, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err),
-                        fine)
+            return Step(fine, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err))
         coarse, diss_c, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
-        tau = self.frame.viscosity * self.frame.shear_rate
+        stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
             rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
             diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, work_c))
-            floor = FLOOR["extrapolated"]
-        else:
-            stress, rigid, floor = fine.stress, fine.rigid, FLOOR["fine"]
-        sxy = estimate(fine.stress.sigma_xy, coarse.stress.sigma_xy, stress.sigma_xy - tau, floor["stress"])
-        n1 = estimate(fine.stress.n1, coarse.stress.n1, abs(stress.sigma_xy - tau), floor["stress"])
-        omega = estimate(fine.rigid[:, 2], coarse.rigid[:, 2], rigid[:, 2], floor["omega"])
-        minor = np.array([e.minor for e in self.particles.shapes])
-        omega = omega + floor["omega_rate"] * abs(self.frame.shear_rate) * self.problem.h / minor
-        return Step(fine.shift, fine.u, fine.p, stress, rigid, diss, work, float(sxy), float(n1),
-                    np.atleast_1d(omega), fine)
+        errors = step_errors(fine, coarse, stress, rigid, self.frame.viscosity, self.frame.shear_rate,
+                             self.problem.h, [e.minor for e in self.particles.shapes])
+        return Step(fine, stress, rigid, diss, work, *errors)
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
