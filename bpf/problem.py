@@ -9,7 +9,7 @@ refactorises numerically until an entry leaves the pattern (bpf.pattern).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from mpi4py import MPI
@@ -68,8 +68,8 @@ class FrameProblem:
         self._kept: Assembled | None = None
         self.reanalysed = True  # whether the last solve ran a MUMPS analysis
         self.mesh, self.facet_tags = create_frame_mesh(comm, frame, nx, ny)
-        self.h = min(frame.length / nx, frame.height / ny)
         self.cell = (frame.length / self.nx, frame.height / self.ny)  # element size (hx, hy)
+        self.h = min(self.cell)
         force = body_force(ufl.SpatialCoordinate(self.mesh)) if body_force else None
         self.forms: StokesForms = stokes_forms(self.mesh, frame.viscosity, force)
         V, Q = self.forms.V, self.forms.Q
@@ -167,25 +167,16 @@ class FrameProblem:
                 patterns = self._superset(dynamic, lookahead() if lookahead else ())
             else:
                 patterns = {k: union_pattern([m]) for k, m in dynamic.items()}
-            mumps = self.mumps
-            for attempt in range(3):
-                t1 = time.perf_counter()
-                kept = Assembled.build(self, fields, patterns, mumps)
-                data = kept.embed(dynamic)
-                kept.update(data)
-                timings["convert"] = time.perf_counter() - t1
-                try:
-                    x = kept.solve(rhs, timings, self if self.keep_matrix else None)
-                    break
-                except SolverError as err:
-                    kept.destroy()
-                    # INFOG(1) = -8/-9: MUMPS's workspace estimate was too small (delayed pivots)
-                    if attempt == 2 or not any(f"INFOG(1) = {c}," in str(err) for c in (-8, -9)):
-                        raise
-                    mumps = replace(mumps, memory_relaxation=4 * mumps.memory_relaxation)
-                except BaseException:
-                    kept.destroy()
-                    raise
+            t1 = time.perf_counter()
+            kept = Assembled.build(self, fields, patterns)
+            data = kept.embed(dynamic)
+            kept.update(data)
+            timings["convert"] = time.perf_counter() - t1
+            try:
+                x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+            except BaseException:
+                kept.destroy()
+                raise
             if self.reuse_pattern:
                 self._kept = kept
             else:
@@ -272,8 +263,7 @@ class Assembled:
         self.patterns, self.writers = patterns, writers
 
     @classmethod
-    def build(cls, problem: "FrameProblem", fields: list[Field], patterns: dict,
-              mumps: MumpsOptions | None = None) -> "Assembled":
+    def build(cls, problem: "FrameProblem", fields: list[Field], patterns: dict) -> "Assembled":
         """Nest of the static blocks and of the patterns (values zero), converted to AIJ."""
         comm = problem.comm
         system = NestSystem(comm, list(fields))
@@ -305,7 +295,7 @@ class Assembled:
             writers[(r, c)] = (RowWriter.build(P, start[r], start[r] + layout[r][0], index[r], index[c]),
                                RowWriter.build(T.pattern, start[c], start[c] + layout[c][0], index[c], index[r]),
                                T.perm)
-        solver = MumpsSolver(comm, mumps or problem.mumps)
+        solver = MumpsSolver(comm, problem.mumps)
         solver.set_operator(A)
         return cls(A, solver, fields, is_rows, patterns, writers)
 

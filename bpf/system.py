@@ -15,7 +15,7 @@ multipliers λᵖ and rigid-body unknowns (U, ω). The matrix is symmetric:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import time
 import warnings
@@ -27,7 +27,17 @@ from petsc4py import PETSc
 
 
 class SolverError(RuntimeError):
-    """The linear solve failed (MUMPS error, singular system or non-finite solution)."""
+    """The linear solve failed (MUMPS error, singular system or non-finite solution); ``info``
+    is MUMPS's INFOG(1) when MUMPS reported the error."""
+
+    def __init__(self, message: str, info: int | None = None):
+        super().__init__(message)
+        self.info = info
+
+
+#: INFOG(1) values for a workspace smaller than the factorisation needed (delayed pivots):
+#: MUMPS succeeds with a larger ICNTL(14)
+WORKSPACE_ERRORS = (-8, -9)
 
 
 @dataclass
@@ -112,7 +122,21 @@ class MumpsSolver:
         self.ksp, self.A = ksp, A
 
     def solve(self, b: PETSc.Vec, x: PETSc.Vec, timings: dict[str, float] | None = None) -> None:
-        """Factorise (numerically only, if the structure is unchanged) and solve; checks MUMPS."""
+        """Factorise (numerically only, if the structure is unchanged) and solve; checks MUMPS.
+
+        A workspace too small for the factorisation (WORKSPACE_ERRORS) is retried twice from a
+        fresh analysis with 4× the memory relaxation ICNTL(14), which is then kept."""
+        for attempt in range(3):
+            try:
+                return self._solve_once(b, x, timings)
+            except SolverError as err:
+                if err.info not in WORKSPACE_ERRORS or attempt == 2:
+                    raise
+                A = self.A
+                self.options = replace(self.options, memory_relaxation=4 * self.options.memory_relaxation)
+                self.set_operator(A)
+
+    def _solve_once(self, b: PETSc.Vec, x: PETSc.Vec, timings: dict[str, float] | None) -> None:
         ksp = self.ksp
         ksp.setOperators(self.A)  # new values: the factorisation is redone in setUp, not inside solve
         try:
@@ -132,7 +156,7 @@ class MumpsSolver:
         info1, info2, null_pivots = F.getMumpsInfog(1), F.getMumpsInfog(2), F.getMumpsInfog(28)
         F.destroy()
         if info1 < 0:
-            raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {info2}")
+            raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {info2}", info=info1)
         if null_pivots > 0:
             raise SolverError(
                 f"the system is singular: MUMPS found {null_pivots} null pivot(s); "

@@ -62,7 +62,7 @@ def test_overlap_during_a_run_stops_with_the_pair_the_time_and_a_checkpoint(tmp_
 
     for problem in (sim.problem, sim.coarse):  # the fine and the two-grid coarse solve
         monkeypatch.setattr(problem, "solve", driving(problem.solve))
-    with pytest.raises(OverlapError, match=r"particles 0 and 1 overlap at t = 0.3 \(gap -0.\d+\).*"
+    with pytest.raises(OverlapError, match=r"particles 0 and 1 overlap at t = 0.3 \(gap -0.0997\).*"
                        r"\(after step 2\); the series up to step 2 and a checkpoint at step 2"):
         sim.run(tmp_path, progress=False)
     rows = read_series(tmp_path / "bulk.csv")
@@ -83,11 +83,11 @@ def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monk
     def failing(*args, **kw):
         calls["n"] += 1
         if calls["n"] in (7, 8):  # step 3 (two solves a step: fine, coarse) fails, and so does its retry
-            raise SolverError("MUMPS error INFOG(1) = -10, INFOG(2) = 1234")
+            raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234")
         return real(*args, **kw)
 
     monkeypatch.setattr(bpf.system.MumpsSolver, "solve", failing)
-    with pytest.raises(SolverError, match=r"INFOG\(1\) = -10.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
+    with pytest.raises(SolverError, match=r"INFOG\(1\) = -9.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
         sim.run(tmp_path, progress=False)
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == [0, 1, 2]
     assert len(read_series(tmp_path / "particles.csv")["step"]) == 3
@@ -123,3 +123,33 @@ def test_an_ordering_mumps_lacks_is_named_with_the_one_it_used(recwarn):
         assert any(f"MUMPS ordering 'metis' is not available in this MUMPS build; it used '{fallback}'" in m
                    for m in messages), messages
     assert not any("'amd' is not available" in m for m in messages)
+
+
+def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
+    """INFOG(1) = -9 (workspace too small, e.g. delayed pivots of a nearly locked ring) is retried
+    from a fresh analysis with 4× ICNTL(14); the solve then gives the same answer."""
+    frame = Frame(1.0, 1.0, 1.0, 1.0)
+    expected = FrameProblem(COMM, frame, 4, 4).solve(0.3).stress.sigma_xy
+    real = bpf.system.MumpsSolver._solve_once
+    relaxations = []
+
+    def short_of_memory(self, *args, **kw):
+        relaxations.append(self.options.memory_relaxation)
+        if self.options.memory_relaxation < 200:
+            raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234", info=-9)
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(bpf.system.MumpsSolver, "_solve_once", short_of_memory)
+    sol = FrameProblem(COMM, frame, 4, 4).solve(0.3)
+    assert relaxations == [50, 200]
+    assert sol.stress.sigma_xy == pytest.approx(expected, rel=1e-12)
+    relaxations.clear()
+
+    def always_short(self, *args, **kw):
+        relaxations.append(self.options.memory_relaxation)
+        raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234", info=-9)
+
+    monkeypatch.setattr(bpf.system.MumpsSolver, "_solve_once", always_short)
+    with pytest.raises(SolverError, match=r"INFOG\(1\) = -9"):
+        FrameProblem(COMM, frame, 4, 4).solve(0.3)
+    assert relaxations == [50, 200, 800]
