@@ -86,8 +86,9 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
         a, b = read_series(tmp_path / "full" / name), read_series(out / name)
         assert np.array_equal(a["step"], b["step"])  # no duplicated or missing rows
         for column in a:
-            # a restart re-analyses at other steps: quantities that vanish up to round-off (v, N1,
-            # the energy residual, error estimates |Q_h − Q_2h|) agree in absolute terms
+            # a restart re-analyses at other steps, so the solves differ by round-off (~1e-11 in
+            # the stress entries, measured); quantities that vanish or pass near zero (v, N1,
+            # σ_yy of the wall-corrected ring, the energy residual, |Q_h − Q_2h|) agree in absolute terms
             atol = 1e-10
             assert np.allclose(a[column], b[column], rtol=1e-10, atol=atol), (name, column)
     s_full = json.loads((tmp_path / "full" / "summary.json").read_text())
