@@ -5,7 +5,10 @@ For each configuration the script builds a Simulation, runs a few warm-up steps,
 to AIJ, MUMPS analysis, factorisation and solve (PETSc log events), and the rest of the step
 (post-processing, contacts, kinematics: the Python overhead). In the same run it re-solves the
 very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation + solve) and
-reports the ratio full step / bare MUMPS. Peak memory is the maximum resident set size.
+reports the ratio full step / bare MUMPS. With the two-grid error estimate ([accuracy] two_grid,
+the default) a step includes the half-resolution solve, timed separately (coarse_solve_s);
+``--two-grid both`` runs each configuration without and with it. Peak memory is the maximum
+resident set size.
 
 Configurations: the ten-particle demo case on nx = 32, 64, 128, and 1, 10, 50 particles at
 nx = 64. Step times are means over the timed steps, so the occasional re-analysis of the
@@ -13,7 +16,7 @@ superset sparsity pattern (solver.reuse_pattern) is part of them; ``--reuse both
 configuration without and with it and prints the speed-up and the extra fill (factor entries).
 Output: a table on stdout and a CSV (default bench/results.csv) to compare runs.
 
-Run:  docker/run python3 bench/bench.py [--steps 20] [--only ten64] [--reuse both] [--csv FILE]
+Run:  docker/run python3 bench/bench.py [--steps 20] [--only ten64] [--reuse both] [--two-grid both] [--csv FILE]
       docker/run mpirun -n 2 python3 bench/bench.py --only ten128
       docker/run python3 bench/bench.py --soak 500      (memory over 500 steps)
 """
@@ -110,20 +113,20 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         COMM.barrier()
         t0 = time.perf_counter()
         sim.check_overlap(t)
-        sol = sim.solve(t)
-        problem.dissipation(sol.u)
+        sol = sim.solve(t)  # includes the dissipation (energy identity), as in a run
         state.advance(sol.rigid[:, :2], sol.rigid[:, 2], sim.dt)
         state.wrap(frame, frame.shift(t + sim.dt))
         COMM.barrier()
         step = time.perf_counter() - t0
         tm = dict(problem.last_timings)
+        coarse = sim.coarse.last_timings["total"] if sim.coarse is not None else 0.0  # the two-grid solve
         bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps)
         problem.last_matrix.destroy()
         problem.last_rhs.destroy()
         if k:
             rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
-                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"], bare,
-                         float(problem.reanalysed), tm["factor_entries"]])
+                         step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"] - coarse, bare,
+                         float(problem.reanalysed), tm["factor_entries"], coarse])
             last = (sol.stress.sigma_xy, float(sol.rigid[0, 2]) if len(sol.rigid) else 0.0)
     rows = np.array(rows)
     r = rows.mean(axis=0)  # means: a re-analysis every few steps is part of the cost of a step
@@ -133,7 +136,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
             "step_s": r[0], "step_median_s": float(np.median(rows[:, 0])), "blocks_s": r[1], "convert_s": r[2],
             "analysis_s": r[3], "factorisation_s": r[4], "solve_s": r[5], "python_overhead_s": r[6],
             "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[8],
-            "factor_entries": int(r[9]), "peak_memory_mb": peak_mb(),
+            "factor_entries": int(r[9]), "coarse_solve_s": r[10], "peak_memory_mb": peak_mb(),
             "sigma_xy_last": last[0], "omega0_last": last[1]}
 
 
@@ -185,12 +188,12 @@ def main() -> None:
                 print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
                       f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if two_grid else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
-                      f"solve={r['solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
+                      f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} peak={r['peak_memory_mb']:.0f}MB", flush=True)
         if COMM.rank == 0 and args.two_grid == "both" and args.reuse != "both":
             off, on = results[-2], results[-1]
-            print(f"{name:>8} two-grid extrapolation: step {on['step_s'] / off['step_s']:.2f}x the fine solve alone", flush=True)
+            print(f"{name:>8} two-grid solve: step {on['step_s'] / off['step_s']:.2f}x the fine solve alone", flush=True)
         if COMM.rank == 0 and args.reuse == "both" and args.two_grid != "both":
             off, on = results[-2], results[-1]
             print(f"{name:>8} superset pattern: step {off['step_s'] / on['step_s']:.2f}x faster, "
