@@ -58,7 +58,7 @@ class RingMesh:
 @dataclass
 class Particles:
     """Shapes and kinematic state of the suspended particles, and their rings on the fine mesh
-    (``mesh``) and, for two-grid extrapolation, on the coarse mesh (``coarse``)."""
+    (``mesh``) and, for the two-grid error estimate, on the coarse mesh (``coarse``)."""
 
     shapes: list[Ellipse]
     mesh: RingMesh
@@ -208,8 +208,8 @@ class Simulation:
                                "the mesh, or enable [repulsion]")
         return gap
 
-    def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra) -> tuple[Solution, float, float]:
-        """One mesh's solve at time t: the solution, its dissipation and the contact power."""
+    def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra) -> tuple[Solution, float]:
+        """One mesh's solve at time t: the solution and the contact power."""
         shift = self.frame.shift(t)
         rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
         ahead = self.case["solver"]["lookahead"]
@@ -219,27 +219,29 @@ class Simulation:
         if loads is not None:
             # power of the contact forces on the particles, less what crosses the frame edges
             work = float(np.sum(loads * sol.rigid)) - self.frame.shear_rate * extra[1, 0]
-        return sol, problem.dissipation(sol.u), work
+        return sol, work
 
     def solve(self, t: float) -> Step:
-        """The step at time t: the fine solve and, with two-grid extrapolation, the coarse one
-        (same particle state and contact loads), combined by bpf.correction."""
+        """The step at time t: the fine solve and, with the two-grid error estimate, the coarse
+        one (same particle state and contact loads), combined by bpf.correction."""
         loads = extra = None
         if len(self.particles) and self.repulsion is not None:
             p = self.particles
             loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
                                                  self.contacts(t)[0])
-        fine, diss, work = self._solve_on(self.problem, self.particles.mesh, t, loads, extra)
+        fine, work = self._solve_on(self.problem, self.particles.mesh, t, loads, extra)
+        diss = self.problem.dissipation(fine.u)
         n = len(self.particles)
         if self.coarse is None or n == 0:
             # without particles the frame's simple shear is exact (error 0); else no estimate
             err = 0.0 if n == 0 else float("nan")
             return Step(fine, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err))
-        coarse, diss_c, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
+        coarse, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
         stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
             rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
+            diss_c = self.coarse.dissipation(coarse.u)
             diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, work_c))
         errors = step_errors(fine, coarse, stress, rigid, self.frame.viscosity, self.frame.shear_rate,
                              self.problem.h, [e.minor for e in self.particles.shapes])
