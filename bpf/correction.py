@@ -35,7 +35,8 @@ with Q_particle the particle part (σ_xy − ηγ̇ for the stress and N1, ω fo
 error of a slowly turning particle is set by its neighbours, not by its own |ω|. ``[accuracy] extrapolate = true`` reports the first-order Richardson extrapolation
 2 Q_h − Q_2h instead (every linear output: velocities, stress tensor, dissipation, contact power,
 so the identities hold by linearity); it is more accurate for isolated particles on fine meshes
-and less accurate in dense frames, where the coarse mesh is pre-asymptotic.
+and less accurate in dense frames, where the coarse mesh is pre-asymptotic and its error bars
+are not reliable.
 """
 
 from __future__ import annotations
@@ -44,10 +45,11 @@ from typing import Callable
 
 import numpy as np
 
-#: Relative error floors ε (see the module docstring), for the wall-corrected fine solution and
-#: for the two-grid extrapolation alike. Chosen so that the true error stays within twice
-#: the estimate in every case of the README's Accuracy tables (dilute disks and ellipses at
-#: nx = 32–128, dense frames at nx = 64, 128).
+#: Error floors (see the module docstring): ε for the stress and N1 (relative to the particle
+#: stress) and for ω (relative to |ω|), and ε_rate for ω in units of γ̇h/a. Chosen so that the
+#: true error of the default (wall-corrected fine) values stays within twice the estimate in every
+#: case of the README's Accuracy tables (dilute disks and ellipses at nx = 32–128, dense frames at
+#: nx = 32–128); the extrapolated values' stress estimate was exceeded 2.35× in a dense frame.
 FLOOR = {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125}
 
 
