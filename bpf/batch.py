@@ -12,24 +12,31 @@ from pathlib import Path
 from .case import dumps, validate
 
 
-def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: int = 1) -> dict[str, int]:
+def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: int = 1,
+              reuse_complete: bool = False) -> dict[str, int]:
     """Run every case into ``root/<name>``; returns the exit code per case (0: complete).
 
     Each case file is validated first, so a bad demo fails before anything runs. A case that
     stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
+    With ``reuse_complete``, a folder that already holds a finished run (summary.json) of the
+    very same resolved case is kept and not run again (long studies can be resumed).
     """
     root.mkdir(parents=True, exist_ok=True)
-    queue = []
+    queue, codes = [], {}
     for name, case in cases.items():
-        resolved = validate(case)
+        text = dumps(validate(case))
         folder = root / name
+        if (reuse_complete and (folder / "summary.json").exists() and (folder / "input.toml").exists()
+                and (folder / "input.toml").read_text() == text):
+            print(f"kept {name}: finished run of the same case in {folder}", flush=True)
+            codes[name] = 0
+            continue
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "input.toml").write_text(dumps(resolved))
+        (folder / "input.toml").write_text(text)
         queue.append((name, folder))
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     running: dict[str, tuple[subprocess.Popen, float]] = {}
-    codes: dict[str, int] = {}
-    total, start = len(queue), time.monotonic()
+    total, start = len(queue) + len(codes), time.monotonic()
     while queue or running:
         while queue and len(running) < workers:
             name, folder = queue.pop(0)

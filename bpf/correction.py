@@ -104,3 +104,30 @@ def step_errors(fine, coarse, stress, rigid: np.ndarray, viscosity: float, shear
     omega = estimate(fine.rigid[:, 2], coarse.rigid[:, 2], rigid[:, 2], FLOOR["omega"],
                      FLOOR["omega_rate"] * abs(shear_rate) * h / np.asarray(minor, dtype=float))
     return float(sxy), float(n1), np.atleast_1d(omega)
+
+
+def period_error(t: np.ndarray, omega: np.ndarray, omega_error: np.ndarray, period: float) -> float:
+    """Error bar of a full-rotation period from the rows' ω error bars: δT = ∫₀ᵀ δω/|ω| dt.
+
+    T = ∫ dΘ/|ω| over one turn, so a rate error δω changes it by δω/ω² dΘ = (δω/|ω|) dt to first
+    order; the errors are systematic (one sign), so they add. NaN for a run shorter than T.
+    """
+    t, omega, omega_error = (np.asarray(v, dtype=float) for v in (t, omega, omega_error))
+    if not np.isfinite(period) or t[-1] < period:
+        return float("nan")
+    inside = t <= period
+    g = omega_error / np.abs(omega)
+    tt = np.append(t[inside], period)
+    gg = np.append(g[inside], np.interp(period, t, g))
+    return float(np.sum(0.5 * (gg[1:] + gg[:-1]) * np.diff(tt)))
+
+
+def window_mean(t: np.ndarray, values: np.ndarray, t0: float, t1: float) -> float:
+    """Time average of a step series over [t0, t1] (trapezoid rule, linear interpolation at the ends)."""
+    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    if not (t[0] <= t0 < t1 <= t[-1]):
+        raise ValueError(f"window [{t0}, {t1}] is not inside the series' [{t[0]}, {t[-1]}]")
+    inside = (t > t0) & (t < t1)
+    tt = np.concatenate([[t0], t[inside], [t1]])
+    vv = np.concatenate([[np.interp(t0, t, values)], values[inside], [np.interp(t1, t, values)]])
+    return float(np.sum(0.5 * (vv[1:] + vv[:-1]) * np.diff(tt)) / (t1 - t0))

@@ -1,0 +1,81 @@
+"""Reference orbits of the single-particle demo's ellipses, independent of the rigid ring.
+
+For each aspect ratio a_s (b·a = 0.15², the demo's φ = 7.07 %, 1×1 frame, γ̇ = η = 1) this
+tabulates ω, ⟨σ_xy⟩, N1 of the body-fitted lattice reference (h_near = 0.0025, h_far = 0.01) on
+an nΘ × nΔ grid of orientations and shifts (`bpf.reference_orbit`), caches the table in
+results/orbit_reference/, and integrates the orbit from Θ = 0: the period of a full rotation and
+the averages over it. Two grids per ratio give the interpolation error (their difference bounds
+the coarser grid's).
+
+Run:  docker/run python3 scripts/orbit_reference.py [--aspect 4 1.96 1] [--grid 15x9 21x11]
+      (about 1.5 s per reference solve; tables already cached are reused)
+Writes results/orbit_reference/as<a_s>_<grid>.json and prints a table; results/orbit_reference.csv.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bpf.particles import jeffery_period  # noqa: E402
+from bpf.reference_orbit import OrbitTable, mirror_defect, orbit, tabulate  # noqa: E402
+
+RADIUS = 0.15
+FOLDER = Path("results/orbit_reference")
+
+
+def axes(aspect: float) -> tuple[float, float]:
+    return RADIUS * np.sqrt(aspect), RADIUS / np.sqrt(aspect)
+
+
+def table(aspect: float, grid: tuple[int, int], progress: bool = True) -> OrbitTable:
+    """The cached table for ``aspect`` on ``grid`` (computed and written when missing)."""
+    n_theta, n_shift = grid
+    if aspect == 1.0:
+        n_theta = 1
+    path = FOLDER / f"as{aspect:g}_{n_theta}x{n_shift}.json"
+    if path.exists():
+        return OrbitTable.from_dict(json.loads(path.read_text()))
+    b, a = axes(aspect)
+    tb = tabulate(b, a, n_theta, n_shift, progress=progress)
+    FOLDER.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(tb.to_dict()))
+    return tb
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--aspect", type=float, nargs="+", default=[4.0, 1.96, 1.0])
+    ap.add_argument("--grid", nargs="+", default=["15x9", "21x11"])
+    args = ap.parse_args()
+    grids = [tuple(int(v) for v in g.split("x")) for g in args.grid]
+    rows = []
+    for aspect in args.aspect:
+        for grid in grids:
+            tb = table(aspect, grid)
+            o = orbit(tb)
+            mirror = mirror_defect(tb)
+            TJ = jeffery_period(aspect, 1.0)
+            rows.append((aspect, f"{tb.shape[0]}x{tb.shape[1]}", o.period, TJ, o.period / TJ - 1,
+                         o.mean_sigma_xy, o.mean_n1, mirror["omega"], mirror["sigma_xy"], mirror["n1"]))
+            print(f"a_s = {aspect:g} grid {rows[-1][1]:>6}: period {o.period:.6f} (Jeffery {TJ:.6f}, "
+                  f"{100 * rows[-1][4]:+.3f} %), mean sigma_xy {o.mean_sigma_xy:.7f}, mean N1 {o.mean_n1:+.2e}, "
+                  f"mirror defect omega {mirror['omega']:.1e}", flush=True)
+    out = Path("results/orbit_reference.csv")
+    header = ("aspect_ratio,grid,period,jeffery_period,relative_difference,mean_sigma_xy,mean_n1,"
+              "mirror_defect_omega,mirror_defect_sigma_xy,mirror_defect_n1\n")
+    old = {}
+    if out.exists():
+        for line in out.read_text().splitlines()[1:]:
+            old[tuple(line.split(",")[:2])] = line
+    for r in rows:
+        old[(f"{r[0]}", r[1])] = ",".join(str(v) for v in r)
+    out.write_text(header + "\n".join(old[k] for k in sorted(old, key=lambda k: (float(k[0]), k[1]))) + "\n")
+    print(f"written {out}")
+
+
+if __name__ == "__main__":
+    main()
