@@ -174,6 +174,12 @@ def main() -> None:
         soak(args.soak)
         return
     results = []
+    from bpf.blas import describe, dgemm_gflops, loaded_blas
+
+    blas = describe(loaded_blas())
+    gflops = dgemm_gflops()
+    if COMM.rank == 0:
+        print(f"BLAS: {blas} ({', '.join(loaded_blas())}); dgemm n=1000: {gflops:.1f} GFlop/s", flush=True)
     SOLVER.update(ordering=args.ordering, blr_tolerance=args.blr)
     for name, make in configurations().items():
         if (args.only and name not in args.only) or (not args.only and name == "hundred192"):
@@ -182,7 +188,7 @@ def main() -> None:
         choices = {"on": (True,), "off": (False,), "both": (False, True)}
         for reuse, two_grid in [(r, g) for g in choices[args.two_grid] for r in choices[args.reuse]]:
             results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid))
-            results[-1].update(ordering=args.ordering, blr_tolerance=args.blr)
+            results[-1].update(ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops)
             if COMM.rank == 0:
                 r = results[-1]
                 print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "

@@ -51,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args, comm: MPI.Comm) -> int:
     from .case import CaseError, load
+    from .blas import reference_blas_warning
     from .simulation import Interrupted, OverlapError, Simulation
     from .system import SolverError
 
@@ -80,7 +81,8 @@ def _run(args, comm: MPI.Comm) -> int:
         case = load(case_path)
         sim = Simulation(case, comm)
         if comm.rank == 0:
-            for warning in sim.warnings:
+            blas = reference_blas_warning()
+            for warning in sim.warnings + ([blas] if blas else []):
                 print(f"bpf: warning: {warning}", file=sys.stderr)
         summary = sim.run(out, progress=not args.quiet, restart=args.restart is not None)
     except Interrupted as err:
