@@ -64,4 +64,6 @@ def demo_parser(doc: str) -> argparse.ArgumentParser:
     ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
     ap.add_argument("--workers", type=int, default=2, help="runs side by side (one process each)")
     ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
+    ap.add_argument("--reuse", action="store_true",
+                    help="keep run folders that already hold a finished run of the same case (resume a demo)")
     return ap

@@ -66,10 +66,17 @@ def save(fig, path: Path, dpi: int = 120) -> Path:
     return Path(path)
 
 
+def _band(ax, t, values, errors, line) -> None:
+    """Shade value ± estimated error where the run wrote an error column (two-grid estimate)."""
+    if errors is not None and np.all(np.isfinite(errors)) and np.any(errors > 0):
+        ax.fill_between(t, values - errors, values + errors, color=line.get_color(), alpha=0.25, lw=0)
+
+
 def plot_series(ax, runs: dict[str, Run], column: str, label: str) -> None:
-    """A bulk column (sigma_xy, n1, ...) against t for several runs."""
+    """A bulk column (sigma_xy, n1, ...) against t for several runs, with its error band if any."""
     for name, run in runs.items():
-        ax.plot(run.bulk["t"], run.bulk[column], label=name)
+        (line,) = ax.plot(run.bulk["t"], run.bulk[column], label=name)
+        _band(ax, run.bulk["t"], run.bulk[column], run.bulk.get(f"{column}_error"), line)
     ax.set_xlabel("t")
     ax.set_ylabel(label)
     if len(runs) > 1:
@@ -78,13 +85,15 @@ def plot_series(ax, runs: dict[str, Run], column: str, label: str) -> None:
 
 def plot_particles(ax, runs: dict[str, Run], column: str, label: str, ids: Iterable[int] | None = None,
                    jeffery: bool = False) -> None:
-    """A particle column (theta, omega, ...) against t; optionally the Jeffery orbit (eq. 25)."""
+    """A particle column (theta, omega, ...) against t, with its error band if any; optionally the
+    Jeffery orbit (eq. 25)."""
     for name, run in runs.items():
         frame = run.frame
         for i in ids if ids is not None else range(len(run.particles)):
             p = run.particles[i]
             tag = name if len(run.particles) == 1 else f"{name} P{i + 1}"
             (line,) = ax.plot(p["t"], p[column], label=tag)
+            _band(ax, p["t"], p[column], p.get(f"{column}_error"), line)
             b, a = run.shapes()[i]
             if jeffery and column == "theta" and b > a:
                 ax.plot(p["t"], jeffery_theta(p["t"], b / a, frame.shear_rate, theta0=p["theta"][0]),

@@ -2,7 +2,10 @@
 
 One ellipse at the centre of a 1×1 frame, γ̇ = η = 1, area fraction 7.068 % (the area of a disk
 of radius 0.15: b·a = 0.15²), aspect ratios a_s = 1, 1.96, 4, and 1.5, 2.5, 3, 5 for the period
-of a full rotation. Each run lasts 1.15 Jeffery periods (eq. 26).
+of a full rotation. Each run lasts 1.15 Jeffery periods (eq. 26). Mesh and time step (nx = 64,
+Δt = 0.02) come from scripts/orbit_convergence.py (results/orbit_convergence_single.csv); every
+number carries bpf's two-grid error bar, and Fig. 7 shows the body-fitted reference orbits of
+scripts/orbit_reference.py where they have been computed.
 
 Run:  docker/run python3 demos/single_particle.py [--quick] [--plot-only]
 Writes out/single_particle[_quick]/<case>/ (run folders) and the figures fig5_omega.png,
@@ -18,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import matplotlib.pyplot as plt  # noqa: E402
 
 from bpf.batch import demo_parser, run_cases  # noqa: E402
+from bpf.correction import period_error, window_mean  # noqa: E402
 from bpf.particles import jeffery_period  # noqa: E402
 from bpf.plot import save, full_rotation_period, load_run, plot_particles, plot_series  # noqa: E402
 
@@ -34,6 +38,21 @@ def case(aspect: float, nx: int, dt: float, t_end: float) -> dict:
             "particle": [{"center": [0.5, 0.5], "semi_axes": [float(b), float(a)], "theta": 0.0}]}
 
 
+def reference_periods(path: Path = Path("results/orbit_reference.csv")) -> dict[float, float]:
+    """Periods of the body-fitted reference orbits (scripts/orbit_reference.py), finest grid per a_s."""
+    if not path.exists():
+        return {}
+    best: dict[float, tuple[int, float]] = {}
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    for line in lines[1:]:
+        row = dict(zip(header, line.split(",")))
+        r, size = float(row["aspect_ratio"]), np.prod([int(v) for v in row["grid"].split("x")])
+        if r not in best or size > best[r][0]:
+            best[r] = (size, float(row["period"]))
+    return {r: v[1] for r, v in sorted(best.items())}
+
+
 def main() -> None:
     ap = demo_parser(__doc__)
     args = ap.parse_args()
@@ -42,9 +61,9 @@ def main() -> None:
         ratios, nx, dt = (1.0, 4.0), 16, 0.1
         cases = {f"as{r:g}": case(r, nx, dt, 1.0) for r in ratios}
     else:
-        ratios, nx, dt = PERIOD_RATIOS, 48, 0.02
+        ratios, nx, dt = PERIOD_RATIOS, 64, 0.02
         cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1)) for r in ratios}
-    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
     runs = {f"a_s = {r:g}": load_run(root / f"as{r:g}") for r in ratios if (root / f"as{r:g}" / "bulk.csv").exists()}
     shown = {k: v for k, v in runs.items() if float(k.split("=")[1]) in FIGURE_RATIOS}
 
@@ -59,14 +78,30 @@ def main() -> None:
     ax.set_title("Fig. 6: orientation (dashed: Jeffery, eq. 25)")
     save(fig, root / "fig6_theta.png")
 
-    measured = {float(k.split("=")[1]): full_rotation_period(r.particles[0]["t"], r.particles[0]["theta"])
-                for k, r in runs.items()}
-    fig, ax = plt.subplots(figsize=(5, 3.5))
+    measured = {}  # a_s -> (period, its error bar, <sigma_xy> over that rotation, its error bar)
+    for k, r in runs.items():
+        p, b = r.particles[0], r.bulk
+        T = full_rotation_period(p["t"], p["theta"])
+        if np.isfinite(T):
+            measured[float(k.split("=")[1])] = (T, period_error(p["t"], p["omega"], p["omega_error"], T),
+                                                window_mean(b["t"], b["sigma_xy"], 0.0, T),
+                                                window_mean(b["t"], b["sigma_xy_error"], 0.0, T))
+    references = reference_periods()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
     grid = np.linspace(1, max(PERIOD_RATIOS), 100)
-    ax.plot(grid, [jeffery_period(g, 1.0) for g in grid], "k-", label="Jeffery (eq. 26)")
-    ax.plot(list(measured), list(measured.values()), "o", label="bpf, φ = 7.07 %")
-    ax.set_xlabel(r"$a_s$"); ax.set_ylabel("period of a full rotation"); ax.legend()
-    ax.set_title("Fig. 7: rotation period")
+    axes[0].plot(grid, [jeffery_period(g, 1.0) for g in grid], "k-", label="Jeffery (eq. 26)")
+    axes[0].errorbar(list(measured), [m[0] for m in measured.values()], [m[1] for m in measured.values()],
+                     fmt="o", capsize=3, label="bpf, φ = 7.07 %")
+    axes[1].axhline(0, color="k", lw=0.8)
+    axes[1].errorbar(list(measured), [100 * (m[0] / jeffery_period(r, 1.0) - 1) for r, m in measured.items()],
+                     [100 * m[1] / jeffery_period(r, 1.0) for r, m in measured.items()], fmt="o", capsize=3, label="bpf")
+    if references:
+        axes[0].plot(list(references), list(references.values()), "x", color="C3", ms=8, label="body-fitted reference")
+        axes[1].plot(list(references), [100 * (T / jeffery_period(r, 1.0) - 1) for r, T in references.items()],
+                     "x", color="C3", ms=8, label="body-fitted reference")
+    axes[0].set_xlabel(r"$a_s$"); axes[0].set_ylabel("period of a full rotation"); axes[0].legend(fontsize="small")
+    axes[1].set_xlabel(r"$a_s$"); axes[1].set_ylabel("period / Jeffery − 1 (%)"); axes[1].legend(fontsize="small")
+    fig.suptitle("Fig. 7: rotation period (error bars: bpf's two-grid estimate)", fontsize="medium")
     save(fig, root / "fig7_period.png")
 
     fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -75,11 +110,11 @@ def main() -> None:
     save(fig, root / "fig8_stress.png")
 
     with open(root / "periods.csv", "w") as f:
-        f.write("aspect_ratio,period,jeffery_period,relative_difference,mean_sigma_xy\n")
-        for r, T in measured.items():
+        f.write("aspect_ratio,period,period_error,jeffery_period,relative_difference,reference_period,"
+                "mean_sigma_xy,mean_sigma_xy_error\n")
+        for r, (T, dT, mean, dmean) in measured.items():
             TJ = jeffery_period(r, 1.0)
-            mean = float(np.mean(runs[f"a_s = {r:g}"].bulk["sigma_xy"]))
-            f.write(f"{r},{T},{TJ},{T / TJ - 1},{mean}\n")
+            f.write(f"{r},{T},{dT},{TJ},{T / TJ - 1},{references.get(r, float('nan'))},{mean},{dmean}\n")
     print((root / "periods.csv").read_text())
     print(f"outputs and figures in {root}")
     sys.exit(0 if all(c == 0 for c in codes.values()) else 1)

@@ -63,13 +63,14 @@ SINGLE_STEPS = (0.04, 0.01)  # besides 0.02, at nx = 64, a_s = 4
 def single_cases() -> dict[str, dict]:
     cases = {}
     for aspect in SINGLE_ASPECTS:
-        t_end = round(1.08 * jeffery_period(aspect, 1.0), 1)
+        t_end = round(1.15 * jeffery_period(aspect, 1.0), 1)  # the demo's: its nx = 64 runs are the demo's
         for n in SINGLE_MESHES if aspect == 4.0 else SINGLE_MESHES[:-1]:
             cases[f"as{aspect:g}_n{n}_dt0.02"] = single_particle.case(aspect, n, 0.02, t_end)
         if aspect == 4.0:
             for dt in SINGLE_STEPS:
                 cases[f"as{aspect:g}_n64_dt{dt:g}"] = single_particle.case(aspect, 64, dt, t_end)
-    return cases
+    first = ["as4_n96_dt0.02", "as4_n64_dt0.01"]  # the longest runs start first
+    return {k: cases[k] for k in first + [k for k in cases if k not in first]}
 
 
 def single_row(name: str, run, ref) -> dict:

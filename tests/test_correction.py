@@ -102,6 +102,28 @@ def test_default_scheme_converges_faster_and_its_error_estimate_brackets_the_err
                 assert w_err < 0.7 * abs(plain.rigid[0, 2] - ref["omega"]), (w_err, plain.rigid[0, 2])
 
 
+@pytest.mark.serial_only
+@pytest.mark.parametrize("major, minor, theta, quantity", [(0.15, 0.15, 0.0, "stress"), (0.3, 0.075, np.pi / 2, "omega")])
+def test_default_scheme_error_halves_with_h(major, minor, theta, quantity):
+    """First order in h: the largest error over three positions relative to the mesh (the centre,
+    off by (0.37h, 0.21h) and by (h/2, h/2)) falls at least 1.5x from nx = 32 to 64 (2 expected;
+    measured 1.65x for the disk's stress, 2.2x for the aligned ellipse's ω). At one position the
+    error need not fall: it changes sign or sits on a plateau between meshes."""
+    from bpf.reference import solve_reference
+
+    ref = solve_reference(1, 1, 1, 1, major, minor, (0.5, 0.5), theta, 0.02, 0.005)
+    worst = {}
+    for nx in (32, 64):
+        errs = []
+        for dx, dy in ((0.0, 0.0), (0.37, 0.21), (0.5, 0.5)):
+            p = [{"center": [0.5 + dx / nx, 0.5 + dy / nx], "semi_axes": [major, minor], "theta": theta}]
+            s = Simulation(case(p, nx, two_grid=False), COMM).solve(0.0)
+            errs.append(abs(s.stress.sigma_xy - ref["sigma_xy"]) / (ref["sigma_xy"] - 1) if quantity == "stress"
+                        else abs(s.rigid[0, 2] - ref["omega"]) / abs(ref["omega"]))
+        worst[nx] = max(errs)
+    assert worst[32] > 1.5 * worst[64], worst
+
+
 @pytest.mark.parametrize("extrapolate", [False, True])
 def test_step_keeps_the_identities(extrapolate):
     """An ellipse across the sliding edge at a non-zero shift: the reported numbers keep
