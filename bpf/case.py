@@ -46,6 +46,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "collocation": {
         "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),
         "wall_correction": (bool, True, "move collocation points inward by the Q2 wall model (bpf.correction)"),
+        "inset": (float, 0.0, "a further fixed inward offset of the collocation points, in element sizes (the "
+                              "κh candidate of results/ring_discretisation.md; 0: none)"),
     },
     "accuracy": {
         "two_grid": (bool, True, "also solve on the half-resolution mesh to estimate every number's error"),
@@ -149,6 +151,9 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
                 errors.append(f"mesh.{key} = {v}: accuracy.two_grid (the default) also solves on the mesh of half "
                               "the elements, so nx and ny must be even and at least 4; change the mesh or set "
                               "[accuracy] two_grid = false")
+    inset = case["collocation"].get("inset")
+    if isinstance(inset, float) and not 0.0 <= inset <= 0.25:
+        errors.append(f"collocation.inset must lie in [0, 0.25] element sizes, got {inset!r}")
     t_end = case["time"].get("t_end")
     if isinstance(t_end, float) and t_end < 0:
         errors.append(f"time.t_end must be non-negative, got {t_end!r}")

@@ -47,12 +47,14 @@ class RingMesh:
     counts: list[int]
     cell: tuple[float, float]
     wall_correction: bool
+    inset: float = 0.0  # a further fixed inward offset, in element sizes
 
     @classmethod
-    def of(cls, shapes: list[Ellipse], cell: tuple[float, float], spacing: float, wall_correction: bool) -> "RingMesh":
+    def of(cls, shapes: list[Ellipse], cell: tuple[float, float], spacing: float, wall_correction: bool,
+           inset: float = 0.0) -> "RingMesh":
         h = min(cell)
         return cls([collocation_count(e, h, spacing) for e in shapes], (float(cell[0]), float(cell[1])),
-                   bool(wall_correction))
+                   bool(wall_correction), float(inset))
 
 
 @dataclass
@@ -68,11 +70,12 @@ class Particles:
     @classmethod
     def from_case(cls, case: dict[str, Any], cell: tuple[float, float], coarse_cell: tuple[float, float] | None = None) -> "Particles":
         shapes = [Ellipse(*p["semi_axes"]) for p in case["particle"]]
-        spacing, wall = case["collocation"]["spacing"], case["collocation"]["wall_correction"]
+        c = case["collocation"]
+        spacing, wall, inset = c["spacing"], c["wall_correction"], c["inset"]
         X = np.array([p["center"] for p in case["particle"]], dtype=float).reshape(-1, 2)
         theta = np.array([p["theta"] for p in case["particle"]], dtype=float)
-        coarse = RingMesh.of(shapes, coarse_cell, spacing, wall) if coarse_cell else None
-        return cls(shapes, RingMesh.of(shapes, cell, spacing, wall), Kinematics(X, theta), coarse)
+        coarse = RingMesh.of(shapes, coarse_cell, spacing, wall, inset) if coarse_cell else None
+        return cls(shapes, RingMesh.of(shapes, cell, spacing, wall, inset), Kinematics(X, theta), coarse)
 
     @property
     def counts(self) -> list[int]:
@@ -89,11 +92,13 @@ class Particles:
         theta = self.state.theta if theta is None else theta
         mesh = mesh or self.mesh
         arms = [e.boundary_offsets(th, m) for e, th, m in zip(self.shapes, theta, mesh.counts)]
-        if mesh.wall_correction and arms:
+        if (mesh.wall_correction or mesh.inset) and arms:
             normals = np.concatenate([e.normals(th, m) for e, th, m in zip(self.shapes, theta, mesh.counts)])
             owner = np.repeat(np.arange(len(arms)), [len(a) for a in arms])
-            boundary = X[owner] + np.concatenate(arms)
-            points = corrected_points(boundary, normals, mesh.cell, lambda x: frame.wrap(x, shift)[0])
+            points = X[owner] + np.concatenate(arms)
+            if mesh.wall_correction:
+                points = corrected_points(points, normals, mesh.cell, lambda x: frame.wrap(x, shift)[0])
+            points = points - mesh.inset * min(mesh.cell) * normals
             arms = np.split(points - X[owner], np.cumsum([len(a) for a in arms])[:-1])
         return RingBlocks.build(frame, shift, X, arms)
 

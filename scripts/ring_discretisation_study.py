@@ -7,7 +7,10 @@ so the reference is the same, but the ring crosses its elements elsewhere), by t
 
   plain         the paper's ring (collocation on the boundary), one mesh;
   default       bpf's default: the wall-corrected ring (bpf.correction), with the two-grid error estimate;
-  extrapolated  the same with [accuracy] extrapolate = true (2 Q_h − Q_2h).
+  extrapolated  the same with [accuracy] extrapolate = true (2 Q_h − Q_2h);
+  with --kappa K ...: the candidates a fixed inset κh of the paper's ring ([collocation] inset = κ,
+  wall_correction = false), alone and extrapolated (the table of results/ring_discretisation.md:
+  --meshes 64 --kappa 0.05 0.0667 0.1 --out results/ring_candidates.csv).
 
 For the last two the error estimates (sigma_xy_error, n1_error, omega_error of the outputs)
 are compared with the true errors: ``covered`` is true when the error is within twice the estimate.
@@ -46,7 +49,9 @@ CASES = {
 }
 #: centre positions, in fine elements away from the frame centre
 POSITIONS = {"centre": (0.0, 0.0), "off (0.37h, 0.21h)": (0.37, 0.21), "off (0.5h, 0.5h)": (0.5, 0.5)}
-SCHEMES = {"plain": (False, False, False), "default": (True, True, False), "extrapolated": (True, True, True)}
+#: scheme -> (wall_correction, two_grid, extrapolate, inset κ)
+SCHEMES = {"plain": (False, False, False, 0.0), "default": (True, True, False, 0.0),
+           "extrapolated": (True, True, True, 0.0)}
 
 
 def references(path: Path) -> dict:
@@ -63,11 +68,11 @@ def references(path: Path) -> dict:
     return cache
 
 
-def instant(nx: int, particle: dict, wall: bool, two_grid: bool, extrapolate: bool):
+def instant(nx: int, particle: dict, wall: bool, two_grid: bool, extrapolate: bool, inset: float = 0.0):
     """The step at t = 0 of a one-particle case (bpf's own run path)."""
     case = validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
                      "mesh": {"nx": nx, "ny": nx}, "time": {"dt": 0.01, "t_end": 0.01},
-                     "collocation": {"wall_correction": wall}, "accuracy": {"two_grid": two_grid, "extrapolate": extrapolate},
+                     "collocation": {"wall_correction": wall, "inset": inset}, "accuracy": {"two_grid": two_grid, "extrapolate": extrapolate},
                      "particle": [particle]})
     return Simulation(case, MPI.COMM_WORLD).solve(0.0)
 
@@ -78,10 +83,15 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("results/ring_discretisation_study.csv"))
     ap.add_argument("--refs", type=Path, default=Path("results/ring_references.json"))
     ap.add_argument("--summary", action="store_true", help="only print the summary of an existing CSV")
+    ap.add_argument("--kappa", type=float, nargs="*", default=[],
+                    help="also the fixed-inset candidates κ (alone and extrapolated)")
     args = ap.parse_args()
     if not args.summary:
         refs = references(args.refs)
         rows = []
+        for k in args.kappa:
+            SCHEMES[f"inset κ={k:g}"] = (False, False, False, k)
+            SCHEMES[f"inset κ={k:g}, extrapolated"] = (False, True, True, k)
         for n in args.meshes:
             for name, (b, a, th) in CASES.items():
                 for where, (dx, dy) in POSITIONS.items():
@@ -110,7 +120,7 @@ def summarise(path: Path) -> None:
     f = lambda r, k: float(r[k])  # noqa: E731
     print(f"\n| scheme | nx | max ω error (rel.) | max σ_xy − ηγ̇ error (rel.) | max N1 error | max error/estimate (ω, σ_xy, N1) |")
     print("| --- | --- | --- | --- | --- | --- |")
-    for scheme in SCHEMES:
+    for scheme in dict.fromkeys(r["scheme"] for r in rows):
         for n in sorted({int(r["nx"]) for r in rows}):
             sel = [r for r in rows if r["scheme"] == scheme and int(r["nx"]) == n]
             if not sel:
@@ -119,7 +129,7 @@ def summarise(path: Path) -> None:
             es = [abs(f(r, "ps") / f(r, "ps_ref") - 1) for r in sel]
             en = [abs(f(r, "n1") - f(r, "n1_ref")) for r in sel]
             ratio = ""
-            if scheme != "plain":
+            if all(np.isfinite(f(r, "omega_error")) for r in sel):
                 ro = max(abs(f(r, "omega") - f(r, "omega_ref")) / f(r, "omega_error") for r in sel)
                 rs = max(abs(f(r, "ps") - f(r, "ps_ref")) / f(r, "sigma_xy_error") for r in sel)
                 rn = max(abs(f(r, "n1") - f(r, "n1_ref")) / f(r, "n1_error") for r in sel)

@@ -195,3 +195,22 @@ def test_dense_frame_against_the_lattice_reference():
     assert err < 0.015 * ref["sigma_xy"]
     assert err <= 2 * best.sigma_xy_error
     assert np.all(np.abs(best.rigid[:, 2] - ref["omega"]) <= 2 * best.omega_error)
+
+
+def test_fixed_inset_moves_every_point_by_kappa_h():
+    """[collocation] inset = κ (the measured κh candidate): each point κh inside along the normal,
+    across the sliding edge too; out-of-range values are refused by name."""
+    from bpf.simulation import Particles
+
+    p = [{"center": [0.3, 0.97], "semi_axes": [0.3, 0.075], "theta": 0.4}]
+    base, inset = case(p, 24, wall=False, two_grid=False), case(p, 24, wall=False, two_grid=False)
+    inset["collocation"]["inset"] = 0.1
+    frame = Frame(1.0, 1.0, 1.0, 1.0)
+    rings = [Particles.from_case(c, (1 / 24, 1 / 24)).rings(frame, 0.3183) for c in (base, inset)]
+    e = Particles.from_case(base, (1 / 24, 1 / 24)).shapes[0]
+    n = e.normals(0.4, rings[0].num_points)
+    depth = np.einsum("ij,ij->i", rings[0].arms - rings[1].arms, n)
+    assert np.max(np.abs(depth - 0.1 / 24)) < 1e-15
+    assert np.any(rings[1].crossings != 0)  # the ring straddles Γ3: the wrap is exercised
+    with pytest.raises(CaseError, match="collocation.inset"):
+        validate(dict(base, collocation={"inset": 0.3}))
