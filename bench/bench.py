@@ -99,10 +99,19 @@ def current_mb() -> float:
     return COMM.allreduce(pages * resource.getpagesize() / 2**20, op=MPI.SUM)
 
 
-def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse: bool, two_grid: bool = True) -> dict:
+#: the paper's ring as bpf ran it before the accuracy work (issue 11): one point per element on the
+#: boundary, no error estimate — the "today's step" the accuracy issue's cost limit refers to
+PAPER_RING = {"collocation": {"spacing": 1.0, "wall_correction": False}, "accuracy": {"two_grid": False}}
+
+
+def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse: bool, two_grid: bool = True,
+          scheme: str = "default") -> dict:
     c = case(nx, parts, size=size)
     c["solver"]["reuse_pattern"] = reuse
     c["accuracy"]["two_grid"] = two_grid
+    if scheme == "paper":
+        for section, values in PAPER_RING.items():
+            c[section].update(values)
     sim = Simulation(c, COMM)
     problem = sim.problem
     problem.keep_matrix = True
@@ -168,6 +177,8 @@ def main() -> None:
                     help="superset sparsity pattern (numeric-only refactorisation): on, off, or both in one run")
     ap.add_argument("--two-grid", choices=("on", "off", "both"), default="on",
                     help="two-grid extrapolation ([accuracy] two_grid): on, off, or both in one run")
+    ap.add_argument("--scheme", choices=("default", "paper", "both"), default="default",
+                    help="bpf's default ring, the paper's ring (spacing 1, no wall correction, no two-grid), or both")
     args = ap.parse_args()
     PETSc.Log.begin()
     if args.soak:
@@ -186,17 +197,21 @@ def main() -> None:
             continue
         nx, parts, size = make()
         choices = {"on": (True,), "off": (False,), "both": (False, True)}
-        for reuse, two_grid in [(r, g) for g in choices[args.two_grid] for r in choices[args.reuse]]:
-            results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid))
-            results[-1].update(ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops)
+        schemes = ("paper", "default") if args.scheme == "both" else (args.scheme,)
+        for scheme, reuse, two_grid in [(s, r, g) for s in schemes for g in choices[args.two_grid] for r in choices[args.reuse]]:
+            results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid, scheme))
+            results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops)
             if COMM.rank == 0:
                 r = results[-1]
-                print(f"{r['case']:>8} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
+                print(f"{r['case']:>8} {r['scheme']:>7} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
                       f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if two_grid else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} peak={r['peak_memory_mb']:.0f}MB", flush=True)
+        if COMM.rank == 0 and args.scheme == "both" and args.two_grid != "both" and args.reuse != "both":
+            paper, default = results[-2], results[-1]
+            print(f"{name:>8} default scheme: step {default['step_s'] / paper['step_s']:.2f}x the paper's ring's", flush=True)
         if COMM.rank == 0 and args.two_grid == "both" and args.reuse != "both":
             off, on = results[-2], results[-1]
             print(f"{name:>8} two-grid solve: step {on['step_s'] / off['step_s']:.2f}x the fine solve alone", flush=True)

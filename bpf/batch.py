@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import subprocess
+import tomllib
 import sys
 import time
 from pathlib import Path
@@ -24,10 +25,10 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
     root.mkdir(parents=True, exist_ok=True)
     queue, codes = [], {}
     for name, case in cases.items():
-        text = dumps(validate(case))
+        resolved = validate(case)
+        text = dumps(resolved)
         folder = root / name
-        if (reuse_complete and (folder / "summary.json").exists() and (folder / "input.toml").exists()
-                and (folder / "input.toml").read_text() == text):
+        if reuse_complete and (folder / "summary.json").exists() and _same_case(folder / "input.toml", resolved):
             print(f"kept {name}: finished run of the same case in {folder}", flush=True)
             codes[name] = 0
             continue
@@ -56,6 +57,14 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
                 print(f"[{len(codes)}/{total}] {name}: {status} in {time.monotonic() - t0:.0f} s "
                       f"(elapsed {time.monotonic() - start:.0f} s)", flush=True)
     return codes
+
+
+def _same_case(path: Path, resolved: dict) -> bool:
+    """Whether the case file at ``path`` resolves (defaults filled by today's bpf) to ``resolved``."""
+    try:
+        return path.exists() and validate(tomllib.loads(path.read_text())) == resolved
+    except Exception:
+        return False
 
 
 def demo_parser(doc: str) -> argparse.ArgumentParser:

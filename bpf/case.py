@@ -44,7 +44,7 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),
     },
     "collocation": {
-        "spacing": (float, 1.0, "collocation point spacing along particle boundaries, in element sizes"),
+        "spacing": (float, 0.5, "collocation point spacing along particle boundaries, in element sizes (0.5: two points per element, the wall model's continuous-wall limit)"),
         "wall_correction": (bool, True, "move collocation points inward by the Q2 wall model (bpf.correction)"),
         "inset": (float, 0.0, "a further fixed inward offset of the collocation points, in element sizes (the "
                               "κh candidate of results/ring_discretisation.md; 0: none)"),
@@ -52,6 +52,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "accuracy": {
         "two_grid": (bool, True, "also solve on the half-resolution mesh to estimate every number's error"),
         "extrapolate": (bool, False, "report the two-grid extrapolation 2 Q_h − Q_2h instead of Q_h"),
+        "estimate_every": (int, 4, "solve the half-resolution mesh every N steps and hold the error bars in "
+                                   "between (1: every step; with extrapolate = true it is every step)"),
     },
     "repulsion": {
         "enabled": (bool, False, "short-range repulsion between particles (Glowinski et al. 1999)"),
@@ -151,6 +153,10 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
                 errors.append(f"mesh.{key} = {v}: accuracy.two_grid (the default) also solves on the mesh of half "
                               "the elements, so nx and ny must be even and at least 4; change the mesh or set "
                               "[accuracy] two_grid = false")
+    every = case["accuracy"].get("estimate_every")
+    if isinstance(every, int) and not isinstance(every, bool):
+        if every < 1:
+            errors.append(f"accuracy.estimate_every must be >= 1, got {every}")
     inset = case["collocation"].get("inset")
     if isinstance(inset, float) and not 0.0 <= inset <= 0.25:
         errors.append(f"collocation.inset must lie in [0, 0.25] element sizes, got {inset!r}")

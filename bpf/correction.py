@@ -22,6 +22,14 @@ normal's components squared) brings the effective wall back onto the particle bo
 inset is continuous in the particle position, costs nothing at run time, and keeps every exact
 identity (the ring is still rigid, force- and torque-free).
 
+**Two points per element.** The model assumes a continuous wall; a ring of points one element
+apart is porous between them, and the corrected ring then still acted too large in the
+flow-aligned rotation (+1.1 % at nx = 64) while its stress was over-corrected (−0.7 %). With
+two points per element (``[collocation] spacing = 0.5``, the default) the same correction gives,
+over the 33 dilute cases of scripts/ring_discretisation_study.py at nx = 64, ω within 0.18 % and
+the particle stress within 0.27 %, and in the dense frames of
+scripts/dense_vs_lattice_reference.py ⟨σ_xy⟩ within 0.42 % and every ω within 0.0026 γ̇.
+
 **Error estimate (two grids).** Each configuration is also solved on the mesh of half the
 resolution (2h) with the same particle state. |Q_h − Q_2h| is the first-order estimate of the
 error of Q_h; the wall-corrected ring also leaves an error that is not smooth in h (it depends
@@ -31,7 +39,9 @@ measured against the references is added:
     err(Q) = |Q_h − Q_2h| + ε |Q_particle|,
 
 with Q_particle the particle part (σ_xy − ηγ̇ for the stress and N1, ω for rotation) and ε from
-``FLOOR``; ω also gets ε_rate |γ̇| h / a (a the minor semi-axis): in dense frames the rotation
+``FLOOR``. By default the coarse solve runs every ``[accuracy] estimate_every`` = 4 steps and the
+error bars are held in between (they change slowly; the checkpoint carries them, so a restart
+holds the same values); ω also gets ε_rate |γ̇| h / a (a the minor semi-axis): in dense frames the rotation
 error of a slowly turning particle is set by its neighbours, not by its own |ω|. ``[accuracy] extrapolate = true`` reports the first-order Richardson extrapolation
 2 Q_h − Q_2h instead (every linear output: velocities, stress tensor, dissipation, contact power,
 so the identities hold by linearity); it is more accurate for isolated particles on fine meshes
@@ -131,3 +141,18 @@ def window_mean(t: np.ndarray, values: np.ndarray, t0: float, t1: float) -> floa
     tt = np.concatenate([[t0], t[inside], [t1]])
     vv = np.concatenate([[np.interp(t0, t, values)], values[inside], [np.interp(t1, t, values)]])
     return float(np.sum(0.5 * (vv[1:] + vv[:-1]) * np.diff(tt)) / (t1 - t0))
+
+
+#: the floors of runs made before summary.json recorded them (``error_floors``)
+LEGACY_FLOOR = {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125}
+
+
+def refloor(error, particle_part, floor_used: dict, floor_new: dict, key: str, rate_scale=0.0):
+    """An error bar written with ``floor_used`` re-expressed with ``floor_new``: the two-grid
+    difference is recovered exactly (err − old floor terms) and the new floor terms added.
+    ``key`` is "stress" (σ_xy, N1; particle part σ_xy − ηγ̇) or "omega" (particle part ω,
+    ``rate_scale`` = |γ̇| h / a for the rate term)."""
+    error, part = np.asarray(error, dtype=float), np.abs(np.asarray(particle_part, dtype=float))
+    old = floor_used[key] * part + (floor_used["omega_rate"] * rate_scale if key == "omega" else 0.0)
+    new = floor_new[key] * part + (floor_new["omega_rate"] * rate_scale if key == "omega" else 0.0)
+    return error - old + new

@@ -13,6 +13,7 @@ Equation numbers refer to Chung, Kang & Hwang (2005).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -117,6 +118,19 @@ class Ellipse:
 
 
 def arclength_angles(major: float, minor: float, count: int) -> np.ndarray:
+    """:func:`solve_arclength_angles`, cached: the angles depend on the shape and the count only, and
+    every step needs them for every ring (a read-only array)."""
+    return _arclength_angles_cached(float(major), float(minor), count)
+
+
+@functools.lru_cache(maxsize=4096)
+def _arclength_angles_cached(major: float, minor: float, count: int) -> np.ndarray:
+    th = solve_arclength_angles(major, minor, count)
+    th.setflags(write=False)
+    return th
+
+
+def solve_arclength_angles(major: float, minor: float, count: int) -> np.ndarray:
     """Parameter angles θ_k (k = 0..count−1, θ_0 = 0) equally spaced in arclength (eqs. 21–23).
 
     Solves b E_f(θ_k, k) = k P / count for all k at once (instead of the paper's incremental search)

@@ -18,7 +18,7 @@ from .frame import Frame
 from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
 from .particles import Ellipse, collocation_count
 from .contact import Repulsion, near_contacts
-from .correction import corrected_points, extrapolate, step_errors
+from .correction import FLOOR, corrected_points, extrapolate, step_errors
 from .problem import FrameProblem, Solution
 from .rigid import RingBlocks
 from .stress import BulkStress
@@ -190,6 +190,7 @@ class Simulation:
         rep = case["repulsion"]
         self.repulsion = Repulsion(rep["stiffness"], rep["range"] * self.problem.h) if rep["enabled"] else None
         self._contacts_cache: tuple[tuple, Any] | None = None
+        self.held_errors: tuple[float, float, np.ndarray] | None = None  # last two-grid error bars
 
     def contacts(self, t: float):
         """Near contacts and the smallest gap at time t for the current particle state (cached
@@ -226,9 +227,11 @@ class Simulation:
             work = float(np.sum(loads * sol.rigid)) - self.frame.shear_rate * extra[1, 0]
         return sol, work
 
-    def solve(self, t: float) -> Step:
+    def solve(self, t: float, estimate: bool = True) -> Step:
         """The step at time t: the fine solve and, with the two-grid error estimate, the coarse
-        one (same particle state and contact loads), combined by bpf.correction."""
+        one (same particle state and contact loads), combined by bpf.correction. With
+        ``estimate=False`` the coarse solve is skipped and the last error bars are held (the run
+        loop does so between every ``accuracy.estimate_every``-th step)."""
         loads = extra = None
         if len(self.particles) and self.repulsion is not None:
             p = self.particles
@@ -241,6 +244,8 @@ class Simulation:
             # without particles the frame's simple shear is exact (error 0); else no estimate
             err = 0.0 if n == 0 else float("nan")
             return Step(fine, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err))
+        if not estimate and self.held_errors is not None and not self.case["accuracy"]["extrapolate"]:
+            return Step(fine, fine.stress, fine.rigid, diss, work, *self.held_errors)
         coarse, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
         stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
@@ -250,7 +255,15 @@ class Simulation:
             diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, work_c))
         errors = step_errors(fine, coarse, stress, rigid, self.frame.viscosity, self.frame.shear_rate,
                              self.problem.h, [e.minor for e in self.particles.shapes])
+        self.held_errors = errors
         return Step(fine, stress, rigid, diss, work, *errors)
+
+    def _held_arrays(self) -> dict[str, np.ndarray]:
+        """The held error bars, for the checkpoint (a restart then holds the same values)."""
+        if self.held_errors is None:
+            return {}
+        sxy, n1, omega = self.held_errors
+        return {"held_errors": np.concatenate([[sxy, n1], omega])}
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
@@ -282,17 +295,18 @@ class Simulation:
         ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
         k = start
-        k, good = start, (start, state.to_arrays())  # the last state a restart can resume from
+        k, good = start, (start, state.to_arrays() | self._held_arrays())  # the last state a restart can resume from
+        est_every = self.case["accuracy"]["estimate_every"]
         written = start - 1  # the last step whose rows are on disk
         with StopSignals() as stop:
             try:
                 self.check_overlap(start * self.dt)
                 for k in range(start, self.steps + 1):
                     t = k * self.dt
-                    good = (k, state.to_arrays())
+                    good = (k, state.to_arrays() | self._held_arrays())
                     if k % ck_every == 0 or k == start:
                         self._checkpoint(checkpoint, *good)
-                    sol = self.solve(t)
+                    sol = self.solve(t, estimate=k % est_every == 0)
                     st = sol.stress
                     diss = sol.dissipation
                     power = st.sigma_xy * frame.shear_rate * frame.area + sol.contact_power
@@ -316,7 +330,7 @@ class Simulation:
                         state.advance(sol.rigid[:, :2], sol.rigid[:, 2], self.dt)
                         state.wrap(frame, frame.shift(t + self.dt))
                     if stop.requested(comm):
-                        self._checkpoint(checkpoint, k + 1, state.to_arrays())
+                        self._checkpoint(checkpoint, k + 1, state.to_arrays() | self._held_arrays())
                         raise Interrupted(f"stopped by {stop.name} after step {k}; "
                                           f"continue with: python3 -m bpf run --restart {out}")
                     if len(self.particles):
@@ -350,6 +364,9 @@ class Simulation:
         if len(state.theta) != len(self.particles):
             raise ValueError(f"{path} holds {len(state.theta)} particles, the case {len(self.particles)}")
         self.particles.state = state
+        if "held_errors" in data:
+            held = np.asarray(data["held_errors"], dtype=float)
+            self.held_errors = (float(held[0]), float(held[1]), held[2:].copy())
         return int(data["step"])
 
     def _summary(self, out: Path, wall: float, start: int) -> dict[str, Any]:
@@ -377,6 +394,8 @@ class Simulation:
                     "mean_n1_over_eta_gamma_dot": float(np.mean(series["n1"][window]) / tau),
                     "area_fraction": float(sum(e.area for e in self.particles.shapes) / self.frame.area),
                     "error_estimate": "two-grid" if self.coarse is not None else "none",
+                    "error_floors": dict(FLOOR),
+                    "estimate_every": self.case["accuracy"]["estimate_every"],
                 })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)

@@ -8,12 +8,12 @@ periodic images is at least 0.02).
 By default the short-range repulsion of bpf.contact is on (range one element, stiffness 100).
 Without it (``--no-repulsion``) the demo does what the paper did (§3: "the particle overlap could
 be avoided ... by taking a relatively small time-step and a sufficiently refined particle boundary
-discretization"): the rings carry two collocation points per element (collocation.spacing = 0.5).
-With one point per element the ring is porous at the element scale, the fluid film between two
-close disks drains without resistance, and with this seed disks 6 and 7 close their gap at a
-constant rate until they would overlap at t = 2.52, where the run stops with that message. With
-two points per element the same pair's gap bottoms out at 0.006 (t = 3.0) and opens again, and
-both shapes run to t = 10 without overlap (smallest gaps: ellipses 0.0106, disks 0.0047).
+discretization"). bpf's default ring has two collocation points per element (collocation.spacing
+= 0.5), which is such a refined ring. Measured with the paper's ring (no wall correction): with one
+point per element the ring is porous at the element scale, the fluid film between two close disks
+drains without resistance, and with this seed disks 6 and 7 close their gap at a constant rate
+until they would overlap at t = 2.52, where the run stops with that message; with two points per
+element the same pair's gap bottoms out at 0.006 (t = 3.0) and opens again.
 
 Run:  docker/run python3 demos/ten_particles.py [--quick] [--no-repulsion] [--plot-only]
 Writes out/ten_particles[_quick][_no_repulsion]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
@@ -38,13 +38,13 @@ SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
 
 
-def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False, spacing: float = 1.0) -> dict:
+def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False, spacing: float | None = None) -> dict:
     frame = Frame(1.0, 1.0, 1.0, 1.0)
     X, theta = random_configuration(frame, [Ellipse(*axes)] * 10, SEED, MIN_GAP)
     return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
             "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
             "output": {"checkpoint_every": 10},
-            "repulsion": {"enabled": repulsion}, "collocation": {"spacing": spacing},
+            "repulsion": {"enabled": repulsion}, "collocation": {} if spacing is None else {"spacing": spacing},
             "particle": [{"center": [float(x), float(y)], "semi_axes": list(axes), "theta": float(th)}
                          for (x, y), th in zip(X, theta)]}
 
@@ -52,13 +52,13 @@ def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False, spacin
 def main() -> None:
     ap = demo_parser(__doc__)
     ap.add_argument("--no-repulsion", dest="repulsion", action="store_false",
-                    help="run without the short-range repulsion, as the paper did, with a refined ring (spacing 0.5)")
+                    help="run without the short-range repulsion, as the paper did")
     ap.add_argument("--spacing", type=float, default=None,
-                    help="collocation spacing in element sizes (default: 1 with repulsion, 0.5 without)")
+                    help="collocation spacing in element sizes (default: bpf's, 0.5)")
     args = ap.parse_args()
     root = Path("out") / (("ten_particles_quick" if args.quick else "ten_particles") + ("" if args.repulsion else "_no_repulsion"))
     nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
-    spacing = args.spacing if args.spacing is not None else (1.0 if args.repulsion else 0.5)
+    spacing = args.spacing
     cases = {name: case(axes, nx, dt, t_end, args.repulsion, spacing) for name, axes in SHAPES.items()}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}

@@ -33,6 +33,8 @@ def main() -> None:
     ap.add_argument("--gap", type=float, default=0.02)
     ap.add_argument("--meshes", type=int, nargs="+", default=[32, 64, 128])
     ap.add_argument("--out", type=Path, default=Path("results/dense_vs_lattice_reference.csv"))
+    ap.add_argument("--spacing", type=float, default=None,
+                    help="[collocation] spacing of every scheme (default: bpf's default)")
     args = ap.parse_args()
     rows = []
     for seed in args.seeds:
@@ -42,15 +44,18 @@ def main() -> None:
             for scheme, (wall, two, extrapolate) in SCHEMES.items():
                 case = validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
                                  "mesh": {"nx": n, "ny": n}, "time": {"dt": 0.01, "t_end": 0.01},
-                                 "collocation": {"wall_correction": wall}, "accuracy": {"two_grid": two, "extrapolate": extrapolate},
+                                 "collocation": {"wall_correction": wall} | ({} if args.spacing is None else {"spacing": args.spacing}), "accuracy": {"two_grid": two, "extrapolate": extrapolate},
                                  "particle": [{"center": list(c), "semi_axes": [b, a], "theta": th}
                                               for b, a, c, th in parts]})
                 s = Simulation(case, MPI.COMM_WORLD).solve(SHIFT)  # γ̇ = H = 1: Δ = t
                 dw = s.rigid[:, 2] - ref["omega"]
-                row = dict(seed=seed, gap=args.gap, nx=n, scheme=scheme, sigma_xy=s.stress.sigma_xy,
+                row = dict(seed=seed, gap=args.gap, nx=n, scheme=scheme, spacing=case["collocation"]["spacing"], sigma_xy=s.stress.sigma_xy,
                            sigma_xy_ref=ref["sigma_xy"], sigma_xy_error=s.sigma_xy_error, n1=s.stress.n1,
                            n1_ref=ref["n1"], n1_error=s.n1_error, max_omega_err=float(np.max(np.abs(dw))),
-                           max_omega_err_over_estimate=float(np.max(np.abs(dw) / s.omega_error)))
+                           max_omega_err_over_estimate=float(np.max(np.abs(dw) / s.omega_error)),
+                           omega=" ".join(f"{v:.10g}" for v in s.rigid[:, 2]),
+                           omega_ref=" ".join(f"{v:.10g}" for v in ref["omega"]),
+                           omega_error=" ".join(f"{v:.10g}" for v in s.omega_error))
                 rows.append(row)
                 print(f"seed {seed} nx {n:4d} {scheme:>8}: σ_xy err {s.stress.sigma_xy / ref['sigma_xy'] - 1:+.3%} "
                       f"(particle part {(s.stress.sigma_xy - ref['sigma_xy']) / (ref['sigma_xy'] - 1):+.3%}) "

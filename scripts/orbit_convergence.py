@@ -2,15 +2,14 @@
 
 * single — the single-particle demo's ellipses (a_s = 1, 1.96, 4; b·a = 0.15², 1×1 frame,
   γ̇ = η = 1) over a full rotation from Θ = 0, at nx = 32, 48, 64 (and 96 for a_s = 4; Δt = 0.02) and Δt = 0.04,
-  0.02, 0.01 (nx = 64, a_s = 4), against the reference orbits of scripts/orbit_reference.py
+  0.02, 0.01 (nx = 48, a_s = 4), against the reference orbits of scripts/orbit_reference.py
   (body-fitted, independent of the rigid ring): the period, the averages of ⟨σ_xy⟩ and N1 over one
   rotation, ω along the orbit (against the reference at the run's own state (Θ, Δ), so phase
   drift does not count), and each with the run's own error bar (two-grid estimate; the period's
   is ∫δω/|ω| dt, bpf.correction.period_error).
-* two — the two-particle demo's Θ2 = π/2 ellipses and the disks, t ∈ [0, 10], nx = 32 … 96.
-* ten — the ten-particle demo's ellipses and disks, nx = 32, 48, 64 to t = 10 and nx = 96 to
-  t = 2; the repulsion range is held at 1/64 of the frame (not one element) so that every mesh
-  solves the same problem.
+* two — the two-particle demo's Θ2 = π/2 ellipses and the disks, t ∈ [0, 10], nx = 32, 48, 64.
+* ten — the ten-particle demo's ellipses and disks, nx = 48 and 64 to t = 10; the repulsion
+  range is held at 1/64 of the frame (not one element) so that both meshes solve the same problem.
 The two- and ten-particle problems have no reference: their numbers are compared with the finest
 mesh, and with the runs' own error bars.
 
@@ -29,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bpf.batch import run_cases  # noqa: E402
-from bpf.correction import period_error, window_mean  # noqa: E402
+from bpf.correction import FLOOR, LEGACY_FLOOR, period_error, refloor, window_mean  # noqa: E402
 from bpf.particles import jeffery_period  # noqa: E402
 from bpf.plot import full_rotation_period, load_run  # noqa: E402
 from bpf.reference_orbit import orbit  # noqa: E402
@@ -57,7 +56,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
 
 SINGLE_ASPECTS = (4.0, 1.96, 1.0)
 SINGLE_MESHES = (32, 48, 64, 96)
-SINGLE_STEPS = (0.04, 0.01)  # besides 0.02, at nx = 64, a_s = 4
+SINGLE_STEPS = (0.04, 0.01)  # besides 0.02, at nx = 48, a_s = 4
 
 
 def single_cases() -> dict[str, dict]:
@@ -68,13 +67,29 @@ def single_cases() -> dict[str, dict]:
             cases[f"as{aspect:g}_n{n}_dt0.02"] = single_particle.case(aspect, n, 0.02, t_end)
         if aspect == 4.0:
             for dt in SINGLE_STEPS:
-                cases[f"as{aspect:g}_n64_dt{dt:g}"] = single_particle.case(aspect, 64, dt, t_end)
-    first = ["as4_n96_dt0.02", "as4_n64_dt0.01"]  # the longest runs start first
+                cases[f"as{aspect:g}_n48_dt{dt:g}"] = single_particle.case(aspect, 48, dt, t_end)
+    first = ["as4_n96_dt0.02", "as4_n48_dt0.01"]  # the longest runs start first
     return {k: cases[k] for k in first + [k for k in cases if k not in first]}
 
 
+def error_bars(run) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The run's sigma_xy, n1 and per-particle omega error bars under today's floors (the
+    two-grid differences recovered from what the run wrote with its own floors)."""
+    used = _summary(run).get("error_floors", LEGACY_FLOOR)
+    b, case = run.bulk, run.case
+    tau = case["frame"]["viscosity"] * case["frame"]["shear_rate"]
+    h = min(case["frame"]["length"] / case["mesh"]["nx"], case["frame"]["height"] / case["mesh"]["ny"])
+    sxy = refloor(b["sigma_xy_error"], b["sigma_xy"] - tau, used, FLOOR, "stress")
+    n1 = refloor(b["n1_error"], b["sigma_xy"] - tau, used, FLOOR, "stress")
+    omega = [refloor(p["omega_error"], p["omega"], used, FLOOR, "omega",
+                     abs(case["frame"]["shear_rate"]) * h / shape[1])
+             for p, shape in zip(run.particles, run.shapes())]
+    return sxy, n1, omega
+
+
 def single_row(name: str, run, ref) -> dict:
-    p, b = run.particles[0], run.bulk
+    p, b = dict(run.particles[0]), dict(run.bulk)
+    b["sigma_xy_error"], b["n1_error"], (p["omega_error"],) = error_bars(run)
     t, theta, omega = p["t"], p["theta"], p["omega"]
     T = full_rotation_period(t, theta)
     one = t <= T
@@ -138,7 +153,8 @@ def single(workers: int) -> None:
 # two and ten particles: against the finest mesh
 
 def _many_row(name: str, run, t_end: float) -> dict:
-    b = run.bulk
+    b = dict(run.bulk)
+    b["sigma_xy_error"], b["n1_error"], _ = error_bars(run)
     row = {"case": name, "nx": run.case["mesh"]["nx"], "dt": run.case["time"]["dt"], "t_end": t_end,
            "mean_sigma_xy": window_mean(b["t"], b["sigma_xy"], 0.0, t_end),
            "mean_sigma_xy_error_estimate": window_mean(b["t"], b["sigma_xy_error"], 0.0, t_end),
@@ -164,7 +180,7 @@ def _compare(rows: list[dict], key: str) -> None:
 
 def two(workers: int) -> None:
     cases = {}
-    for n in (32, 48, 64, 96):
+    for n in (32, 48, 64):
         cases[f"theta2=pi2_n{n}"] = two_particles.case(two_particles.ELLIPSE, np.pi / 2, n, 0.02, 10.0)
         cases[f"disks_n{n}"] = two_particles.case(two_particles.DISK, 0.0, n, 0.02, 10.0)
     run_cases(cases, ROOT / "two", workers=workers, reuse_complete=True)
@@ -185,8 +201,8 @@ def two_print(rows) -> None:
 def ten(workers: int) -> None:
     cases = {}
     for shape, axes in ten_particles.SHAPES.items():
-        for n, t_end in ((32, 10.0), (48, 10.0), (64, 10.0), (96, 2.0)):
-            c = ten_particles.case(axes, n, 0.01, t_end, repulsion=True, spacing=1.0)
+        for n, t_end in ((48, 10.0), (64, 10.0)):
+            c = ten_particles.case(axes, n, 0.01, t_end, repulsion=True)
             c["repulsion"]["range"] = n / 64  # in element sizes: the same 1/64 of the frame on every mesh
             cases[f"{shape}_n{n}"] = c
     run_cases(cases, ROOT / "ten", workers=workers, reuse_complete=True)

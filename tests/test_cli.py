@@ -54,7 +54,7 @@ def test_run_writes_documented_files(tmp_path):
     resolved = tomllib.loads((out / "case.toml").read_text())
     assert resolved["frame"]["shear_rate"] == 2.0
     assert resolved["solver"]["ordering"] == "auto"  # defaults are filled in
-    assert resolved["collocation"]["spacing"] == 1.0
+    assert resolved["collocation"]["spacing"] == 0.5
 
 
 def test_bad_case_is_a_clear_error_without_traceback(tmp_path):

@@ -75,7 +75,8 @@ def test_overlap_during_a_run_stops_with_the_pair_the_time_and_a_checkpoint(tmp_
 
 
 def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monkeypatch):
-    case = validate(BASE | {"particle": [{"center": [0.5, 0.5], "semi_axes": [0.2, 0.05]}]})
+    case = validate(BASE | {"particle": [{"center": [0.5, 0.5], "semi_axes": [0.2, 0.05]}],
+                            "accuracy": {"estimate_every": 1}})  # two solves at every step
     sim = Simulation(case, COMM)
     real = bpf.system.MumpsSolver.solve
     calls = {"n": 0}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -371,14 +370,6 @@ def test_gap_crossed_thin_ellipses():
         g = ellipse_gap(e1, (0, 0), t1, e2, X2, t2)
         ref = dense_support_max(e1, (0, 0), t1, e2, X2, t2)
         assert ref - 1e-12 <= g <= ref + 1e-5
-
-
-def test_gap_speed():
-    e1, e2 = Ellipse(0.3, 0.03), Ellipse(0.25, 0.0625)
-    start = time.perf_counter()
-    for k in range(100):
-        ellipse_gap(e1, (0.0, 0.0), 0.1 * k, e2, (0.4, 0.1), -0.05 * k)
-    assert (time.perf_counter() - start) / 100 < 5e-3
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -63,7 +63,7 @@ def test_full_run_ab2_second_order(tmp_path):
         c = case([{"center": [0.5, 0.5], "semi_axes": [0.3, 0.075], "theta": 0.4}], nx=12, dt=dt, t_end=2.0)
         # the paper's ring: the wall correction's inset is only Lipschitz in the particle position
         # (δ(s) has kinks at element edges), which costs AB2 its formal order at these large Δt
-        c["collocation"]["wall_correction"] = False
+        c["collocation"].update(wall_correction=False, spacing=1.0)
         data, _ = run_series(c, tmp_path, f"dt{dt}")
         theta.append(data[-1, 5])
     e1, e2 = abs(theta[0] - theta[1]), abs(theta[1] - theta[2])
@@ -84,7 +84,8 @@ def test_translation_invariance_over_one_frame_period(tmp_path):
         for name, centre in STARTS.items():
             c = case([{"center": list(centre), "semi_axes": [0.3, 0.075], "theta": 0.3}], nx=n, dt=0.05, t_end=1.0)
             # the paper's ring on one mesh (the default two-grid scheme: tests/test_correction.py)
-            c["collocation"]["wall_correction"], c["accuracy"]["two_grid"] = False, False
+            c["collocation"].update(wall_correction=False, spacing=1.0)
+            c["accuracy"]["two_grid"] = False
             series[name] = run_series(c, tmp_path, f"{n}_{name.replace(' ', '_')}")
         ref_p, ref_b = series["centre"]
         dev = np.array([[np.max(np.abs(p[:, 5] - ref_p[:, 5])), np.max(np.abs(p[:, 8] - ref_p[:, 8])),
@@ -158,7 +159,7 @@ def test_repulsion_balances_and_keeps_the_energy_identity(centres):
         assert -lam[sel].sum(axis=0) == pytest.approx(loads[p, :2], abs=1e-9)
         torque = np.sum(rings.arms[sel, 0] * lam[sel, 1] - rings.arms[sel, 1] * lam[sel, 0])
         assert -torque == pytest.approx(loads[p, 2], abs=1e-9)
-    assert sol.stress.sigma_xy == pytest.approx(sol.stress.sigma_yx, abs=1e-10)
+    assert sol.stress.sigma_xy == pytest.approx(sol.stress.sigma_yx, abs=1e-9)  # round-off of the solve (two points per element: more rows)
     power = sol.stress.sigma_xy * sim.frame.area + sol.contact_power
     assert sol.dissipation == pytest.approx(power, rel=1e-9)  # two-grid extrapolated numbers
     fine = sol.fine
