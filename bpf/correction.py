@@ -57,10 +57,11 @@ import numpy as np
 
 #: Error floors (see the module docstring): ε for the stress and N1 (relative to the particle
 #: stress) and for ω (relative to |ω|), and ε_rate for ω in units of γ̇h/a. Chosen so that the
-#: true error of the default (wall-corrected fine) values stays within twice the estimate in every
-#: case of the README's Accuracy tables (dilute disks and ellipses at nx = 32–128, dense frames at
-#: nx = 32–128); the extrapolated values' stress estimate was exceeded 2.35× in a dense frame.
-FLOOR = {"stress": 0.005, "omega": 0.002, "omega_rate": 0.0125}
+#: true error of the default values stays within twice the estimate in every case of the README's
+#: Accuracy tables (dilute disks and ellipses at nx = 32–128, dense frames at nx = 32–128).
+#: ε_rate was 0.0125 for the ring with one point per element, whose dense-frame ω errors were
+#: 4× larger (LEGACY_FLOOR below; bpf.correction.refloor converts error bars between the two).
+FLOOR = {"stress": 0.005, "omega": 0.002, "omega_rate": 0.003}
 
 
 def wall_offset(points: np.ndarray, normals: np.ndarray, cell: tuple[float, float]) -> np.ndarray:
