@@ -5,7 +5,7 @@ h_near = 0.0025, converged to < 1e-6). Each case is solved at nx = 32, 64, 128 w
 the frame centre and at two positions off the mesh lines (the particle lattice is only translated,
 so the reference is the same, but the ring crosses its elements elsewhere), by three schemes:
 
-  plain         the paper's ring (collocation on the boundary), one mesh;
+  plain         collocation on the boundary (no wall model), one mesh (with --spacing 1: the paper's ring);
   default       bpf's default: the wall-corrected ring (bpf.correction), with the two-grid error estimate;
   extrapolated  the same with [accuracy] extrapolate = true (2 Q_h − Q_2h);
   with --kappa K ...: the candidates a fixed inset κh of the paper's ring ([collocation] inset = κ,
@@ -68,11 +68,14 @@ def references(path: Path) -> dict:
     return cache
 
 
+SPACING: dict = {}  # [collocation] spacing of every scheme when given (--spacing), else bpf's default
+
+
 def instant(nx: int, particle: dict, wall: bool, two_grid: bool, extrapolate: bool, inset: float = 0.0):
     """The step at t = 0 of a one-particle case (bpf's own run path)."""
     case = validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
                      "mesh": {"nx": nx, "ny": nx}, "time": {"dt": 0.01, "t_end": 0.01},
-                     "collocation": {"wall_correction": wall, "inset": inset}, "accuracy": {"two_grid": two_grid, "extrapolate": extrapolate},
+                     "collocation": {"wall_correction": wall, "inset": inset} | SPACING, "accuracy": {"two_grid": two_grid, "extrapolate": extrapolate},
                      "particle": [particle]})
     return Simulation(case, MPI.COMM_WORLD).solve(0.0)
 
@@ -83,12 +86,17 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("results/ring_discretisation_study.csv"))
     ap.add_argument("--refs", type=Path, default=Path("results/ring_references.json"))
     ap.add_argument("--summary", action="store_true", help="only print the summary of an existing CSV")
+    ap.add_argument("--spacing", type=float, default=None,
+                    help="collocation spacing of every scheme (default: bpf's, 0.5; the file "
+                         "results/ring_discretisation_study_spacing1.csv is --spacing 1)")
     ap.add_argument("--kappa", type=float, nargs="*", default=[],
                     help="also the fixed-inset candidates κ (alone and extrapolated)")
     args = ap.parse_args()
     if not args.summary:
         refs = references(args.refs)
         rows = []
+        if args.spacing is not None:
+            SPACING["spacing"] = args.spacing
         for k in args.kappa:
             SCHEMES[f"inset κ={k:g}"] = (False, False, False, k)
             SCHEMES[f"inset κ={k:g}, extrapolated"] = (False, True, True, k)
