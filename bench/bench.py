@@ -122,7 +122,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         COMM.barrier()
         t0 = time.perf_counter()
         sim.check_overlap(t)
-        sol = sim.solve(t)  # includes the dissipation (energy identity), as in a run
+        sol = sim.solve(t, estimate=k % c["accuracy"]["estimate_every"] == 0)  # as in a run (with the dissipation)
         state.advance(sol.rigid[:, :2], sol.rigid[:, 2], sim.dt)
         state.wrap(frame, frame.shift(t + sim.dt))
         COMM.barrier()

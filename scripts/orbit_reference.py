@@ -4,11 +4,13 @@ For each aspect ratio a_s (b·a = 0.15², the demo's φ = 7.07 %, 1×1 frame, γ
 tabulates ω, ⟨σ_xy⟩, N1 of the body-fitted lattice reference (h_near = 0.0025, h_far = 0.01) on
 an nΘ × nΔ grid of orientations and shifts (`bpf.reference_orbit`), caches the table in
 results/orbit_reference/, and integrates the orbit from Θ = 0: the period of a full rotation and
-the averages over it. Two grids per ratio give the interpolation error (their difference bounds
-the coarser grid's).
+the averages over it. ``--check`` measures the interpolation error against direct solves.
 
-Run:  docker/run python3 scripts/orbit_reference.py [--aspect 4 1.96 1] [--grid 15x9 21x11]
-      (about 1.5 s per reference solve; tables already cached are reused)
+Run:  docker/run python3 scripts/orbit_reference.py [--aspect 4 1.96 1] [--grid 15x9]
+      (about 2 s per reference solve; tables already cached are reused)
+      docker/run python3 scripts/orbit_reference.py --aspect 4 1.96 1 --check 8
+      (the interpolation error: direct solves at 8 random off-grid states per a_s,
+      results/orbit_reference_check.csv)
 Writes results/orbit_reference/as<a_s>_<grid>.json and prints a table; results/orbit_reference.csv.
 """
 
@@ -46,11 +48,47 @@ def table(aspect: float, grid: tuple[int, int], progress: bool = True) -> OrbitT
     return tb
 
 
+def check(aspects: list[float], grid: tuple[int, int], n: int) -> None:
+    """Interpolation error of the cached tables at n random (Θ, Δ), against direct solves."""
+    from bpf.reference_lattice import solve_lattice_reference
+    from bpf.reference_orbit import Interpolant
+
+    rng = np.random.default_rng(2026)
+    out = Path("results/orbit_reference_check.csv")
+    lines = ["aspect_ratio,grid,theta,shift,omega,omega_interpolated,sigma_xy,sigma_xy_interpolated,n1,n1_interpolated"]
+    for aspect in aspects:
+        tb = table(aspect, grid)
+        f = {q: Interpolant(tb, q) for q in ("omega", "sigma_xy", "n1")}
+        b, a = axes(aspect)
+        worst = {q: 0.0 for q in f}
+        for _ in range(n):
+            th, sh = rng.uniform(0, np.pi), rng.uniform(0, 1)
+            r = solve_lattice_reference(1, 1, 1, 1, sh, [(b, a, (0.5, 0.5), th)], tb.h_far, tb.h_near)
+            direct = {"omega": r["omega"][0], "sigma_xy": r["sigma_xy"], "n1": r["n1"]}
+            interp = {q: float(f[q](th, sh)) for q in f}
+            lines.append(f"{aspect},{tb.shape[0]}x{tb.shape[1]},{th},{sh}," + ",".join(
+                f"{direct[q]},{interp[q]}" for q in f))
+            worst["omega"] = max(worst["omega"], abs(interp["omega"] - direct["omega"]) / abs(direct["omega"]))
+            worst["sigma_xy"] = max(worst["sigma_xy"], abs(interp["sigma_xy"] - direct["sigma_xy"]) / (direct["sigma_xy"] - 1))
+            worst["n1"] = max(worst["n1"], abs(interp["n1"] - direct["n1"]))
+        print(f"a_s = {aspect:g}: interpolation error at {n} random states: omega {worst['omega']:.1e} (rel.), "
+              f"particle stress {worst['sigma_xy']:.1e} (rel.), N1 {worst['n1']:.1e}", flush=True)
+    old = out.read_text().splitlines()[1:] if out.exists() else []
+    keep = [ln for ln in old if float(ln.split(",")[0]) not in aspects]
+    out.write_text("\n".join(lines[:1] + keep + lines[1:]) + "\n")
+    print(f"written {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--aspect", type=float, nargs="+", default=[4.0, 1.96, 1.0])
-    ap.add_argument("--grid", nargs="+", default=["15x9", "21x11"])
+    ap.add_argument("--grid", nargs="+", default=["15x9"])
+    ap.add_argument("--check", type=int, default=0,
+                    help="also solve the reference at N random off-grid states and compare the interpolant")
     args = ap.parse_args()
+    if args.check:
+        check(args.aspect, tuple(int(v) for v in args.grid[0].split("x")), args.check)
+        return
     grids = [tuple(int(v) for v in g.split("x")) for g in args.grid]
     rows = []
     for aspect in args.aspect:
