@@ -90,5 +90,7 @@ def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
     for name in ("bulk.csv", "particles.csv"):
         a, b = _series(tmp_path / "full" / name), _series(out / name)
         assert a.shape == b.shape
-        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-11)  # atol: energy_residual is itself round-off, ~1e-12
-        assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5], b[bad][:5])
+        # as tests/test_runs.py: a restart re-analyses at other steps, so the solves differ by
+        # round-off; what vanishes (N1, the energy residual) agrees in absolute terms
+        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-10)
+        assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5] - b[bad][:5], b[bad][:5])
