@@ -2,7 +2,7 @@
 
 * single — the single-particle demo's ellipses (a_s = 1, 1.96, 4; b·a = 0.15², 1×1 frame,
   γ̇ = η = 1) over a full rotation from Θ = 0, at nx = 32, 48, 64 (and 96 for a_s = 4; Δt = 0.02) and Δt = 0.04,
-  0.02 (nx = 48 and 64, a_s = 4), against the reference orbits of scripts/orbit_reference.py
+  0.02 (nx = 48, a_s = 4), against the reference orbits of scripts/orbit_reference.py
   (body-fitted, independent of the rigid ring): the period, the averages of ⟨σ_xy⟩ and N1 over one
   rotation, ω along the orbit (against the reference at the run's own state (Θ, Δ), so phase
   drift does not count), and each with the run's own error bar (two-grid estimate; the period's
@@ -56,7 +56,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
 
 SINGLE_ASPECTS = (4.0, 1.96, 1.0)
 SINGLE_MESHES = (32, 48, 64, 96)
-SINGLE_STEPS = (0.04,)  # besides 0.02, at nx = 48 and 64, a_s = 4
+SINGLE_STEPS = (0.04,)  # besides 0.02, at nx = 48, a_s = 4
 
 
 def single_cases() -> dict[str, dict]:
@@ -66,7 +66,7 @@ def single_cases() -> dict[str, dict]:
         for n in SINGLE_MESHES if aspect == 4.0 else SINGLE_MESHES[:-1]:
             cases[f"as{aspect:g}_n{n}_dt0.02"] = single_particle.case(aspect, n, 0.02, t_end)
         if aspect == 4.0:
-            for n in (48, 64):
+            for n in (48,):
                 for dt in SINGLE_STEPS:
                     cases[f"as{aspect:g}_n{n}_dt{dt:g}"] = single_particle.case(aspect, n, dt, t_end)
     first = ["as4_n96_dt0.02"]  # the longest run starts first
