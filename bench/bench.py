@@ -122,13 +122,15 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         COMM.barrier()
         t0 = time.perf_counter()
         sim.check_overlap(t)
-        sol = sim.solve(t, estimate=k % c["accuracy"]["estimate_every"] == 0)  # as in a run (with the dissipation)
+        estimated = k % c["accuracy"]["estimate_every"] == 0
+        sol = sim.solve(t, estimate=estimated)  # as in a run (with the dissipation)
         state.advance(sol.rigid[:, :2], sol.rigid[:, 2], sim.dt)
         state.wrap(frame, frame.shift(t + sim.dt))
         COMM.barrier()
         step = time.perf_counter() - t0
         tm = dict(problem.last_timings)
-        coarse = sim.coarse.last_timings["total"] if sim.coarse is not None else 0.0  # the two-grid solve
+        # the two-grid solve, on the steps that ran it (its timings stay from the last one otherwise)
+        coarse = sim.coarse.last_timings["total"] if sim.coarse is not None and estimated else 0.0
         bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps)
         problem.last_matrix.destroy()
         problem.last_rhs.destroy()
@@ -141,7 +143,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
     r = rows.mean(axis=0)  # means: a re-analysis every few steps is part of the cost of a step
     return {"case": name, "ranks": COMM.size, "nx": nx, "particles": len(parts),
             "unknowns": sim.problem.num_dofs + 2 * sum(sim.particles.counts) + 3 * len(parts),
-            "reuse_pattern": reuse, "two_grid": two_grid, "steps": steps,
+            "reuse_pattern": reuse, "two_grid": c["accuracy"]["two_grid"], "steps": steps,
             "step_s": r[0], "step_median_s": float(np.median(rows[:, 0])), "blocks_s": r[1], "convert_s": r[2],
             "analysis_s": r[3], "factorisation_s": r[4], "solve_s": r[5], "python_overhead_s": r[6],
             "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[8],
@@ -204,7 +206,7 @@ def main() -> None:
             if COMM.rank == 0:
                 r = results[-1]
                 print(f"{r['case']:>8} {r['scheme']:>7} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
-                      f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if two_grid else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
+                      f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if r['two_grid'] else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} reanalysed={r['reanalysed_fraction']:.2f} "

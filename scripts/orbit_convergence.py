@@ -20,6 +20,7 @@ writes results/orbit_convergence_<problem>.csv. About 1.5 h on 2 cores with Open
 
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
@@ -126,18 +127,13 @@ def b_over_a(run) -> float:
 
 
 def _summary(run) -> dict:
-    import json
-
     return json.loads((run.path / "summary.json").read_text())
 
 
 def single(workers: int) -> None:
     cases = single_cases()
     run_cases(cases, ROOT / "single", workers=workers, reuse_complete=True)
-    refs = {}
-    for aspect in SINGLE_ASPECTS:
-        finest = Path("results/orbit_reference") / f"as{aspect:g}_{1 if aspect == 1 else 21}x11.json"
-        refs[aspect] = orbit(table(aspect, (21, 11) if finest.exists() else (15, 9)))
+    refs = {aspect: orbit(table(aspect, (15, 9))) for aspect in SINGLE_ASPECTS}  # the committed tables
     rows = []
     for name in cases:
         run = load_run(ROOT / "single" / name)
@@ -192,11 +188,6 @@ def two(workers: int) -> None:
         rows.append(r)
     _compare(rows, "problem")
     write_csv(RESULTS / "orbit_convergence_two.csv", rows)
-
-
-def two_print(rows) -> None:
-    for r in rows:
-        print(r)
 
 
 def ten(workers: int) -> None:
