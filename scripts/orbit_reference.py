@@ -11,6 +11,8 @@ Run:  docker/run python3 scripts/orbit_reference.py [--aspect 4 1.96 1] [--grid 
       docker/run python3 scripts/orbit_reference.py --aspect 4 1.96 1 --check 8
       (the interpolation error: direct solves at 8 random off-grid states per a_s,
       results/orbit_reference_check.csv)
+      docker/run python3 scripts/orbit_reference.py --aspect 4 1 --images
+      (what the neighbouring frames do to the rotation rate, from the cached tables)
 Writes results/orbit_reference/as<a_s>_<grid>.json and prints a table; results/orbit_reference.csv.
 """
 
@@ -48,6 +50,26 @@ def table(aspect: float, grid: tuple[int, int], progress: bool = True) -> OrbitT
     return tb
 
 
+def images(aspects: list[float], grid: tuple[int, int]) -> None:
+    """ω(Θ, Δ) of the tables against Jeffery's ω(Θ) (eq. 12), and T from the shift-averaged rate."""
+    from bpf.particles import jeffery_omega
+    from bpf.reference_orbit import Interpolant
+
+    shifts = np.linspace(0.0, 1.0, 201)[:-1]
+    for aspect in aspects:
+        tb = table(aspect, grid)
+        f = Interpolant(tb, "omega")
+        for th in (0.0, np.pi / 4, np.pi / 2):
+            w = f(np.full_like(shifts, th), shifts)
+            wj = float(jeffery_omega(th, aspect, 1.0))
+            print(f"a_s = {aspect:g}, Θ = {th:.4f}: shift-averaged ω {w.mean():.5f} ({100 * (w.mean() / wj - 1):+.1f} % "
+                  f"against Jeffery's {wj:.5f}), over the shift {w.min():.5f} … {w.max():.5f}")
+        thetas = np.linspace(0.0, np.pi, 2001)[:-1]
+        W = np.abs(f(np.repeat(thetas, len(shifts)), np.tile(shifts, len(thetas)))).reshape(len(thetas), -1)
+        print(f"a_s = {aspect:g}: period of the shift-averaged rate ∫dΘ/|⟨ω⟩_Δ| = {2 * np.pi * np.mean(1 / W.mean(axis=1)):.4f} "
+              f"(orbit {orbit(tb).period:.4f}, Jeffery {jeffery_period(aspect, 1.0):.4f})", flush=True)
+
+
 def check(aspects: list[float], grid: tuple[int, int], n: int) -> None:
     """Interpolation error of the cached tables at n random (Θ, Δ), against direct solves."""
     from bpf.reference_lattice import solve_lattice_reference
@@ -83,9 +105,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--aspect", type=float, nargs="+", default=[4.0, 1.96, 1.0])
     ap.add_argument("--grid", nargs="+", default=["15x9"])
+    ap.add_argument("--images", action="store_true",
+                    help="what the neighbouring frames do: the shift-averaged rate against Jeffery's by "
+                         "orientation, its modulation, and the period of the shift-averaged rate")
     ap.add_argument("--check", type=int, default=0,
                     help="also solve the reference at N random off-grid states and compare the interpolant")
     args = ap.parse_args()
+    if args.images:
+        images(args.aspect, tuple(int(v) for v in args.grid[0].split("x")))
+        return
     if args.check:
         check(args.aspect, tuple(int(v) for v in args.grid[0].split("x")), args.check)
         return
