@@ -77,21 +77,29 @@ def wall_offset(points: np.ndarray, normals: np.ndarray, cell: tuple[float, floa
 
 
 def corrected_points(boundary: np.ndarray, normals: np.ndarray, cell: tuple[float, float],
-                     to_frame: Callable[[np.ndarray], np.ndarray], iterations: int = 48) -> np.ndarray:
+                     to_frame: Callable[[np.ndarray], np.ndarray], iterations: int = 24) -> np.ndarray:
     """Collocation points x' = x − d n whose effective wall is the boundary point x: d = δ(x̂').
 
     ``boundary`` (M, 2) are physical boundary points, ``to_frame`` maps physical points into the
     frame (the Lees–Edwards map: element positions are those of the mapped points). The residual
-    d − δ(x − d n) is non-decreasing in d (|∂δ/∂n| ≤ |n_x|³ + |n_y|³ ≤ 1), negative at d = 0 and
-    positive at d = h/12, so bisection finds the root (to 2⁻⁴⁸ h/12).
+    r(d) = d − δ(x − d n) is non-decreasing in d (|∂δ/∂n| ≤ |n_x|³ + |n_y|³ ≤ 1), negative at d = 0
+    and positive at d = h/12, so bisection brackets the root (to 2⁻²⁴ h/12) and a last secant
+    step on the bracket, where r is linear to O(2⁻⁴⁸ h), lands on it to round-off.
     """
+    def residual(d: np.ndarray) -> np.ndarray:
+        return d - wall_offset(to_frame(boundary - d[:, None] * normals), normals, cell)
+
     lo = np.zeros(len(boundary))
     hi = np.full(len(boundary), max(cell) / 12.0)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        above = mid - wall_offset(to_frame(boundary - mid[:, None] * normals), normals, cell) > 0
+        above = residual(mid) > 0
         hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-    return boundary - (0.5 * (lo + hi))[:, None] * normals
+    r_lo, r_hi = residual(lo), residual(hi)
+    span = r_hi - r_lo
+    safe = np.where(span > 0, span, 1.0)
+    d = np.where(span > 0, lo - r_lo * (hi - lo) / safe, 0.5 * (lo + hi))
+    return boundary - d[:, None] * normals
 
 
 def extrapolate(fine, coarse):

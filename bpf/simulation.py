@@ -214,13 +214,16 @@ class Simulation:
                                "the mesh, or enable [repulsion]")
         return gap
 
-    def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra) -> tuple[Solution, float]:
-        """One mesh's solve at time t: the solution and the contact power."""
+    def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra,
+                  stride: int = 1) -> tuple[Solution, float]:
+        """One mesh's solve at time t: the solution and the contact power. ``stride``: the mesh is
+        solved every stride-th step (the coarse one every ``accuracy.estimate_every``), so its superset
+        pattern covers the configurations of those coming steps, not of the next few."""
         shift = self.frame.shift(t)
         rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
-        ahead = self.case["solver"]["lookahead"]
+        ahead, step = self.case["solver"]["lookahead"], stride * self.dt
         sol = problem.solve(shift, rings, loads, extra,
-                            lookahead=lambda: self.particles.predicted(self.frame, t, self.dt, ahead, mesh))
+                            lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh))
         work = 0.0
         if loads is not None:
             # power of the contact forces on the particles, less what crosses the frame edges
@@ -246,7 +249,8 @@ class Simulation:
             return Step(fine, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err))
         if not estimate and self.held_errors is not None and not self.case["accuracy"]["extrapolate"]:
             return Step(fine, fine.stress, fine.rigid, diss, work, *self.held_errors)
-        coarse, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra)
+        stride = 1 if self.case["accuracy"]["extrapolate"] else self.case["accuracy"]["estimate_every"]
+        coarse, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride)
         stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
