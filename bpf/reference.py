@@ -261,7 +261,12 @@ def _solve_eliminated(K, T, g):
 
 class TaylorHood:
     """P2/P1 Stokes on given second-order triangles (serial): the full matrix K (scipy, no
-    boundary conditions, velocity blocked (x, y) per node, then pressure) and functionals."""
+    boundary conditions, velocity blocked (x, y) per node, then pressure) and functionals.
+
+    ``eta`` is a number (Newtonian) or a generalized-Newtonian law η(γ̇), a callable taking the
+    UFL shear rate γ̇ = √(2D:D + δ²) (δ = 1e-12, so that η is evaluated at rest too); then K is
+    that at the velocity passed to ``set_velocity`` and ``jacobian`` its Newton linearisation.
+    """
 
     def __init__(self, x, cells, eta):
         from mpi4py import MPI
@@ -278,20 +283,50 @@ class TaylorHood:
         self.Q = fem.functionspace(msh, ("Lagrange", 1))
         u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
         p = ufl.TrialFunction(self.Q)
-        self._eta = fem.Constant(msh, PETSc.ScalarType(eta))
-        A = _petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(2 * self._eta * ufl.inner(_eps(u), _eps(v)) * ufl.dx)))
-        B = _petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(-p * ufl.div(v) * ufl.dx)))
-        self.K = sp.bmat([[A, B], [B.T, None]], format="csr")
+        self.nonlinear = callable(eta)
+        self.B = _petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(-p * ufl.div(v) * ufl.dx)))
+        if not self.nonlinear:
+            self._eta = fem.Constant(msh, PETSc.ScalarType(eta))
+        else:
+            self.w = fem.Function(self.V)
+            rate = lambda w: ufl.sqrt(2 * ufl.inner(_eps(w), _eps(w)) + 1e-24)  # noqa: E731
+            self._stress = lambda w: 2 * eta(rate(w)) * _eps(w)
+            self._dx = ufl.dx(metadata={"quadrature_degree": 6})
+            eta_w = eta(rate(self.w))
+            self._picard = fem.form(2 * eta_w * ufl.inner(_eps(u), _eps(v)) * self._dx)
+            self._newton = fem.form(ufl.derivative(ufl.inner(self._stress(self.w), _eps(v)) * self._dx, self.w, u))
+        A = (self._assemble(fem.form(2 * self._eta * ufl.inner(_eps(u), _eps(v)) * ufl.dx))
+             if not self.nonlinear else self._assemble(self._picard))
+        self.K = self._saddle(A)
+
+    def _saddle(self, A):
+        return sp.bmat([[A, self.B], [self.B.T, None]], format="csr")
+
+    def _assemble(self, form):
+        import dolfinx.fem.petsc  # noqa: F401
+        import dolfinx.fem as fem
+
+        return _petsc_to_scipy(fem.petsc.assemble_matrix(form))
+
+    def set_velocity(self, velocity):
+        """Re-evaluate η at the velocity (blocked coefficients): K = K(u) (Picard), and return
+        the Newton matrix J(u) (K's velocity block replaced by d/du [A(u)u])."""
+        self.w.x.array[: len(velocity)] = velocity
+        self.w.x.scatter_forward()
+        self.K = self._saddle(self._assemble(self._picard))
+        return self._saddle(self._assemble(self._newton))
 
     def dissipation(self, velocity):
-        """∫ 2η D(u):D(u) dA of the velocity with (blocked) coefficients ``velocity``."""
+        """∫ σ(u):D(u) dA (2η D:D) of the velocity with (blocked) coefficients ``velocity``."""
         import ufl
         import dolfinx.fem as fem
 
         uh = fem.Function(self.V)
         uh.x.array[: len(velocity)] = velocity
         uh.x.scatter_forward()
-        return float(fem.assemble_scalar(fem.form(2 * self._eta * ufl.inner(_eps(uh), _eps(uh)) * ufl.dx)))
+        if not self.nonlinear:
+            return float(fem.assemble_scalar(fem.form(2 * self._eta * ufl.inner(_eps(uh), _eps(uh)) * ufl.dx)))
+        return float(fem.assemble_scalar(fem.form(ufl.inner(self._stress(uh), _eps(uh)) * self._dx)))
 
     def area(self):
         """The discrete fluid area."""
@@ -300,6 +335,30 @@ class TaylorHood:
         import dolfinx.fem as fem
 
         return float(fem.assemble_scalar(fem.form(fem.Constant(self.mesh, PETSc.ScalarType(1.0)) * ufl.dx)))
+
+
+def solve_nonlinear(th, T, g, rtol=1e-10, max_iterations=40):
+    """Newton's method for the generalized-Newtonian K(u) x = r on x = T z + g (r = 0 on T's
+    columns), from the Newtonian solution of the law's current K. Returns what
+    ``_solve_eliminated`` does, with K = K(u) at the solution, and the iteration count."""
+    z, xs, res, rnorm = _solve_eliminated(th.K, T, g)
+    nV = th.B.shape[0]
+    Tt = T.T.tocsr()
+    scale = max(np.max(np.abs(xs[:nV])), 1e-300)
+    for k in range(1, max_iterations + 1):
+        J = th.set_velocity(xs[:nV])
+        r = th.K @ xs  # the residual K(u)u of the current iterate
+        dz = _lu_solve((Tt @ J @ T).tocsr(), -(Tt @ r))
+        z = z + dz
+        step = T @ dz
+        xs = xs + step
+        change = np.max(np.abs(step[:nV])) / scale
+        if change < rtol:
+            th.set_velocity(xs[:nV])
+            res = th.K @ xs
+            return z, xs, res, float(np.linalg.norm(Tt @ res) / max(np.linalg.norm(Tt @ (th.K @ g)), 1e-300)), k
+    raise RuntimeError(f"reference Newton iteration did not converge in {max_iterations} iterations "
+                       f"(last change {change:.2e})")
 
 
 def _eps(w):

@@ -85,7 +85,7 @@ from scipy.spatial import cKDTree
 
 __all__ = ["solve_lattice_reference", "lattice_images", "check_configuration", "random_lattice_configuration"]
 
-from .reference import _PERM_TRI6, TaylorHood, _master_entries, _mesh_p2, _perimeter, _solve_eliminated
+from .reference import _PERM_TRI6, TaylorHood, _master_entries, _mesh_p2, _perimeter, _solve_eliminated, solve_nonlinear
 
 
 # --------------------------------------------------------------------------------------------
@@ -466,7 +466,10 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
 
     ``particles``: list of (major b, minor a, (X, Y), Theta), Theta clockwise from +y, centres
     anywhere (wrapped by the Lees-Edwards map; the image of x in the row above is
-    x + (shift, H)).  ``shift`` is taken mod L.  Serial only.  Returns a dict:
+    x + (shift, H)).  ``shift`` is taken mod L.  ``viscosity``: a number, or a generalized-
+    Newtonian law η(γ̇) (a callable on UFL expressions, e.g. ``bpf.fluids.CarreauYasuda(...).viscosity``),
+    solved by Newton's method on the eliminated system (``iterations`` in the result).  Serial
+    only.  Returns a dict:
 
       omega (N,)             angular velocities (counter-clockwise positive)
       U (N, 2)               velocities of the particles at the given centres, U_0 = 0 (gauge)
@@ -475,7 +478,7 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
       n1                     <sigma_xx> - <sigma_yy>
       stress (2, 2)          stress[i, j] = (1/LH) int x_i t_j  (so sigma_xy = stress[1, 0])
       sigma_xy_dissipation   dissipation / (shear_rate L H)  (= sigma_xy to solver precision)
-      dissipation            int 2 eta D(u):D(u) dA over the fluid
+      dissipation            int sigma:D dA = int 2 eta D(u):D(u) dA over the fluid
       force (N, 2), torque (N,)   residual force/torque per particle (checks, ~ rounding)
       fluid_area, phi_mesh, ndofs, ndofs_reduced, ncells, residual (relative, reduced system),
       min_gap (smallest gap between bodies), num_images (ellipse images cut out),
@@ -484,8 +487,9 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
     import dolfinx.fem as fem
     import dolfinx.mesh as dmesh
 
-    L, H, gdot, eta = float(L), float(H), float(shear_rate), float(viscosity)
-    if not (L > 0 and H > 0 and eta > 0 and np.isfinite(gdot)):
+    L, H, gdot = float(L), float(H), float(shear_rate)
+    eta = viscosity if callable(viscosity) else float(viscosity)
+    if not (L > 0 and H > 0 and (callable(eta) or eta > 0) and np.isfinite(gdot)):
         raise ValueError("need L, H, viscosity > 0 and a finite shear rate")
     delta = float(shift) % L
     if delta > L * (1 - 1e-12) or delta < 1e-12 * L:
@@ -528,7 +532,11 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
         periodic_pressure)
 
     # ---- solve --------------------------------------------------------------------------
-    z, xs, res, rnorm = _solve_eliminated(K, T, g)
+    iterations = 0
+    if th.nonlinear:
+        z, xs, res, rnorm, iterations = solve_nonlinear(th, T, g)
+    else:
+        z, xs, res, rnorm = _solve_eliminated(K, T, g)
     rv = res[:nV].reshape(nn, 2)
 
     # ---- bulk stress: lever arms of the reactions ------------------------------------------
@@ -567,4 +575,5 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
         "num_images": len(images),
         "fluid_pieces": int(pieces),
         "shift": delta,
+        "iterations": iterations,
     }
