@@ -1,7 +1,7 @@
 """Case files (TOML): the schema, defaults and validation with clear messages.
 
-A case names the frame, the mesh, the time stepping and optionally particles; everything else has
-a default. ``resolved`` returns the case with every default filled in, which a run writes to its
+A case names the frame, the fluid ([frame] viscosity for a Newtonian one, or a [fluid] table),
+the mesh, the time stepping and optionally particles; everything else has a default. ``resolved`` returns the case with every default filled in, which a run writes to its
 output folder so that the run can be reproduced from it alone.
 """
 
@@ -14,6 +14,11 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from .fluids import FLUID_SCHEMA
+
+#: the fluid iterations of a nonlinear law (bpf.nonlinear)
+FLUID_ITERATIONS = ("newton", "picard")
+
 
 class CaseError(ValueError):
     """A case file is invalid; the message names every problem found."""
@@ -21,12 +26,13 @@ class CaseError(ValueError):
 
 #: section → key → (type, default or REQUIRED, description)
 REQUIRED = object()
+OPTIONAL = object()  # may be absent (then absent from the validated case too)
 SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "frame": {
         "length": (float, REQUIRED, "frame length L (x, flow direction)"),
         "height": (float, REQUIRED, "frame height H (y, gradient direction)"),
         "shear_rate": (float, REQUIRED, "shear rate γ̇"),
-        "viscosity": (float, REQUIRED, "fluid viscosity η"),
+        "viscosity": (float, OPTIONAL, "viscosity η of a Newtonian fluid (or give a [fluid] table)"),
     },
     "mesh": {
         "nx": (int, REQUIRED, "elements along x"),
@@ -42,6 +48,9 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
         "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),
         "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),
+        "fluid_iteration": (str, "newton", "iteration of a nonlinear [fluid] law: newton or picard (bpf.nonlinear)"),
+        "fluid_tolerance": (float, 1e-9, "the fluid iteration stops when max|Δu| <= this × max(|γ̇|H, max|u|)"),
+        "fluid_max_iterations": (int, 50, "fluid iterations per solve before the run stops with an error"),
     },
     "collocation": {
         "spacing": (float, 0.5, "collocation point spacing along particle boundaries, in element sizes (0.5: two points per element, the wall model's continuous-wall limit)"),
@@ -102,14 +111,65 @@ def _vector(where: str, value: Any, errors: list[str]) -> list[float]:
             or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
         errors.append(f"{where} must be a list of two numbers, got {value!r}")
         return value
+    if not all(math.isfinite(v) for v in value):
+        errors.append(f"{where} must be two finite numbers, got {value!r}")
     return [float(v) for v in value]
+
+
+def _fluid(given: Any, frame: dict[str, Any], errors: list[str]) -> dict[str, Any]:
+    """The validated ``[fluid]`` table, every key of its model filled (``[frame] viscosity`` alone
+    is the Newtonian fluid of that viscosity)."""
+    eta = frame.pop("viscosity", None)
+    if given is None:
+        if eta is None:
+            errors.append("missing the fluid: give [frame] viscosity (a Newtonian fluid) or a [fluid] table")
+        return {"model": "newtonian", "viscosity": eta}
+    if not isinstance(given, dict):
+        errors.append("[fluid] must be a table")
+        return {"model": "newtonian", "viscosity": eta}
+    if eta is not None:
+        errors.append("both [frame] viscosity and a [fluid] table are given: the fluid is defined in one place; "
+                      "move the viscosity into [fluid] (model = \"newtonian\", viscosity = ...) or drop the table")
+    model = given.get("model", "newtonian")
+    if model not in FLUID_SCHEMA:
+        errors.append(f"fluid.model must be one of {', '.join(FLUID_SCHEMA)}, got {model!r}" + _suggest(str(model), FLUID_SCHEMA))
+        return {"model": "newtonian", "viscosity": eta}
+    keys = FLUID_SCHEMA[model]
+    out: dict[str, Any] = {"model": model}
+    for key in given:
+        if key != "model" and key not in keys:
+            other = [m for m, k in FLUID_SCHEMA.items() if key in k]
+            hint = f" (it belongs to model = {', '.join(repr(m) for m in other)})" if other else _suggest(key, keys)
+            errors.append(f"unknown key fluid.{key} for model = {model!r}{hint}; allowed: " + ", ".join(keys))
+    for key, (default, desc) in keys.items():
+        if key in given:
+            out[key] = _check_value(f"fluid.{key}", given[key], float, errors)
+        elif key == "cutoff_shear_rate" and isinstance(frame.get("shear_rate"), float) and frame["shear_rate"] != 0:
+            out[key] = 1e-3 * abs(frame["shear_rate"])
+        elif default is None:
+            errors.append(f"missing fluid.{key} ({desc})")
+        else:
+            out[key] = default
+    bounds = {"viscosity": (0, "positive"), "zero_shear_viscosity": (0, "positive"), "power_index": (0, "positive"),
+              "yasuda_exponent": (0, "positive"), "consistency": (0, "positive"), "cutoff_shear_rate": (0, "positive"),
+              "infinite_shear_viscosity": (None, "non-negative"), "time_constant": (None, "non-negative")}
+    for key, (_, word) in bounds.items():
+        v = out.get(key)
+        if isinstance(v, float) and math.isfinite(v) and not (v > 0 if word == "positive" else v >= 0):
+            why = " (n <= 0: the shear stress would fall as the shear rate grows, an ill-posed flow)" \
+                if key == "power_index" else ""
+            errors.append(f"fluid.{key} must be {word}, got {v!r}{why}")
+    e0, einf = out.get("zero_shear_viscosity"), out.get("infinite_shear_viscosity")
+    if isinstance(e0, float) and isinstance(einf, float) and einf > e0:
+        errors.append(f"fluid.infinite_shear_viscosity = {einf:g} exceeds fluid.zero_shear_viscosity = {e0:g}")
+    return out
 
 
 def validate(raw: dict[str, Any]) -> dict[str, Any]:
     """Check a parsed case and fill defaults; raises CaseError listing every problem."""
     errors: list[str] = []
     case: dict[str, Any] = {}
-    allowed = set(SCHEMA) | {"particle"}
+    allowed = set(SCHEMA) | {"particle", "fluid"}
     for section in raw:
         if section not in allowed:
             errors.append(f"unknown section [{section}]{_suggest(section, allowed)}; allowed: "
@@ -129,6 +189,8 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
                 out[key] = _check_value(f"{section}.{key}", given[key], kind, errors)
             elif default is REQUIRED:
                 errors.append(f"missing {section}.{key} ({keys[key][2]})")
+            elif default is OPTIONAL:
+                continue
             else:
                 out[key] = copy.deepcopy(default)
         case[section] = out
@@ -180,6 +242,17 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
     if isinstance(ordering, str) and ordering not in ORDERINGS:
         errors.append(f"solver.ordering must be one of {', '.join(ORDERINGS)}, got {ordering!r}"
                       + _suggest(ordering, ORDERINGS))
+
+    case["fluid"] = _fluid(raw.get("fluid"), case["frame"], errors)
+    if isinstance(case["solver"].get("fluid_iteration"), str) and case["solver"]["fluid_iteration"] not in FLUID_ITERATIONS:
+        errors.append(f"solver.fluid_iteration must be one of {', '.join(FLUID_ITERATIONS)}, got "
+                      f"{case['solver']['fluid_iteration']!r}" + _suggest(case["solver"]["fluid_iteration"], FLUID_ITERATIONS))
+    tol = case["solver"].get("fluid_tolerance")
+    if isinstance(tol, float) and not 0 < tol < 1:
+        errors.append(f"solver.fluid_tolerance must lie in (0, 1), got {tol!r}")
+    its = case["solver"].get("fluid_max_iterations")
+    if isinstance(its, int) and not isinstance(its, bool) and its < 1:
+        errors.append(f"solver.fluid_max_iterations must be >= 1, got {its}")
 
     particles = raw.get("particle", [])
     if not isinstance(particles, list):
@@ -242,7 +315,7 @@ def dumps(case: dict[str, Any]) -> str:
         return str(v)
 
     lines = []
-    for section in SCHEMA:
+    for section in list(SCHEMA) + ["fluid"]:
         lines.append(f"[{section}]")
         lines += [f"{k} = {fmt(v)}" for k, v in case[section].items()]
         lines.append("")

@@ -98,7 +98,8 @@ def _run(args, comm: MPI.Comm) -> int:
                  f"({summary['wall_time_s']:.1f} s, {summary['dofs']} velocity/pressure unknowns)"]
         if "relative_viscosity" in summary:
             t0, t1 = summary["average_window"]
+            eta = "eta" if summary["fluid"]["model"] == "newtonian" else f"eta(gamma_dot) = {summary['matrix_viscosity']:.6g}"
             lines.append(f"bpf: over t in [{t0:g}, {t1:g}]: relative viscosity <sigma_xy>/(eta gamma_dot) = "
-                         f"{summary['relative_viscosity']:.6f}, mean N1 = {summary['mean_n1']:.6g}")
+                         f"{summary['relative_viscosity']:.6f} ({eta}), mean N1 = {summary['mean_n1']:.6g}")
         print("\n".join(lines), file=sys.stderr)
     return 0

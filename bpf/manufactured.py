@@ -3,7 +3,8 @@
 Lees–Edwards periodicity at shift Δ is periodicity on the lattice spanned by (L, 0) and (Δ, H)
 once the mean shear γ̇ (y − H/2) e_x is removed. Plane waves with wave vectors in the reciprocal
 lattice are therefore admissible: a stream function ψ gives a divergence-free velocity, a second
-wave a pressure, and b = −∇·σ the body force that makes them an exact Stokes solution.
+wave a pressure, and b = −∇·σ the body force that makes them an exact Stokes solution — for
+any fluid law σ = −pI + 2η(γ̇)D (bpf.fluids), the body force then carrying ∇η.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import ufl
 
+from .fluids import Fluid, Newtonian
+from .fluids.base import strain_rate
 from .frame import Frame
 
 
@@ -23,8 +26,9 @@ def reciprocal(frame: Frame, shift: float, m: int, n: int) -> tuple[float, float
 class Manufactured:
     """Exact velocity, pressure and body force as UFL expressions of the spatial coordinate."""
 
-    def __init__(self, frame: Frame, shift: float, amplitude: float = 0.3):
+    def __init__(self, frame: Frame, shift: float, amplitude: float = 0.3, fluid: Fluid | None = None):
         self.frame, self.shift, self.amplitude = frame, shift, amplitude
+        self.fluid = fluid if fluid is not None else Newtonian(frame.viscosity)
         self.k_psi = reciprocal(frame, shift, 1, 1)
         self.k_p = reciprocal(frame, shift, 2, -1)
 
@@ -44,7 +48,6 @@ class Manufactured:
         return 0.7 * ufl.cos(kx * x[0] + ky * x[1] + 0.3)
 
     def body_force(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
-        eta = self.frame.viscosity
         u, p = self.velocity(x), self.pressure(x)
-        sigma = 2 * eta * ufl.sym(ufl.grad(u)) - p * ufl.Identity(2)
+        sigma = self.fluid.stress(strain_rate(u)) - p * ufl.Identity(2)
         return -ufl.div(sigma)

@@ -21,11 +21,13 @@ from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
 from .blocks import petsc_aij, row_range, space_layout, transpose
+from .fluids import Fluid, Newtonian
 from .forms import StokesForms, stokes_forms
 from .frame import Frame
 from .gauge import gauge_blocks
 from .mesh import create_frame_mesh
 from .mortar import Mortar, SlidingMortar
+from .nonlinear import FluidIteration
 from .periodic import horizontal_periodicity
 from .pointeval import PointEvaluator
 from .rigid import RingBlocks, both_components
@@ -45,6 +47,7 @@ class Solution:
     rigid: np.ndarray  # (N, 3): U, V, ω per particle
     stress: BulkStress
     mortar: Mortar
+    iterations: int = 0  # fluid iterations (0: a linear law, one solve)
 
 
 class FrameProblem:
@@ -59,8 +62,14 @@ class FrameProblem:
         body_force: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None,
         mumps: MumpsOptions | None = None,
         reuse_pattern: bool = True,
+        fluid: Fluid | None = None,
+        iteration: FluidIteration | None = None,
     ):
+        """``fluid``: the constitutive law (default: Newtonian with the frame's viscosity);
+        ``iteration``: how a nonlinear law is iterated (bpf.nonlinear)."""
         self.comm, self.frame = comm, frame
+        self.fluid = fluid if fluid is not None else Newtonian(frame.viscosity)
+        self.iteration = iteration or FluidIteration()
         self.nx, self.ny = int(nx), int(ny)
         self.mumps = mumps or MumpsOptions()
         self.keep_matrix = False  # benchmarks: keep a copy of each assembled AIJ and right-hand side
@@ -71,11 +80,13 @@ class FrameProblem:
         self.cell = (frame.length / self.nx, frame.height / self.ny)  # element size (hx, hy)
         self.h = min(self.cell)
         force = body_force(ufl.SpatialCoordinate(self.mesh)) if body_force else None
-        self.forms: StokesForms = stokes_forms(self.mesh, frame.viscosity, force)
+        self.forms: StokesForms = stokes_forms(self.mesh, self.fluid, force)
         V, Q = self.forms.V, self.forms.Q
         self.V, self.Q = V, Q
         self.layout_u, self.layout_p = space_layout(V), space_layout(Q)
 
+        if self.forms.iterate is not None:  # start the fluid iteration from the frame's simple shear
+            self._set_iterate_to_simple_shear()
         self.A = assemble_matrix(self.forms.a_uu)
         self.Bt = assemble_matrix(self.forms.a_up)
         self.B = assemble_matrix(self.forms.a_pu)
@@ -146,41 +157,12 @@ class FrameProblem:
             dynamic.update(rings.blocks(self.evaluator, self.layout_u[1]))
             rhs.update(rings.rhs_entries(comm, loads))
         timings["blocks"] = time.perf_counter() - t0
-
-        kept = self._kept
-        x = None
         self.reanalysed = False
-        if kept is not None and kept.fits(fields):
-            data = kept.embed(dynamic)
-            if data is not None:
-                t1 = time.perf_counter()
-                kept.update(data)
-                timings["convert"] = time.perf_counter() - t1
-                try:
-                    x = kept.solve(rhs, timings, self if self.keep_matrix else None)
-                except SolverError:
-                    x = None  # a numeric refactorisation failed (e.g. pivoting outgrew the analysis): re-analyse
-        if x is None:
-            self.reanalysed = True
-            self._discard()
-            if self.reuse_pattern:
-                patterns = self._superset(dynamic, lookahead() if lookahead else ())
-            else:
-                patterns = {k: union_pattern([m]) for k, m in dynamic.items()}
-            t1 = time.perf_counter()
-            kept = Assembled.build(self, fields, patterns)
-            data = kept.embed(dynamic)
-            kept.update(data)
-            timings["convert"] = time.perf_counter() - t1
-            try:
-                x = kept.solve(rhs, timings, self if self.keep_matrix else None)
-            except BaseException:
-                kept.destroy()
-                raise
-            if self.reuse_pattern:
-                self._kept = kept
-            else:
-                kept.destroy()
+        if self.forms.iterate is None:
+            x = self._linear_solve(fields, dynamic, rhs, timings, lookahead)
+            iterations = 0
+        else:
+            x, iterations = self._fluid_iteration(fields, dynamic, rhs, timings, lookahead)
 
         u = fem.Function(self.V, name="velocity")
         u.x.array[: self.layout_u[0]] = x["u"]
@@ -199,7 +181,103 @@ class FrameProblem:
         PETSc.garbage_cleanup(comm)  # parallel PETSc objects dropped this step (see MumpsSolver.destroy)
         timings["total"] = time.perf_counter() - t0
         self.last_timings = timings
-        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar)
+        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar, iterations)
+
+    def _linear_solve(self, fields: list[Field], dynamic: dict, rhs: dict, timings: dict,
+                      lookahead) -> dict[str, np.ndarray]:
+        """One solve of the assembled system: into the kept pattern if the blocks fit it (numeric
+        refactorisation only), else after building a new superset pattern (a MUMPS analysis)."""
+        kept = self._kept
+        x = None
+        if kept is not None and kept.fits(fields):
+            data = kept.embed(dynamic)
+            if data is not None:
+                t1 = time.perf_counter()
+                kept.update(data, self.A if self.forms.iterate is not None else None)
+                timings["convert"] = time.perf_counter() - t1
+                try:
+                    x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+                except SolverError:
+                    x = None  # a numeric refactorisation failed (e.g. pivoting outgrew the analysis): re-analyse
+        if x is None:
+            self.reanalysed = True
+            self._discard()
+            if self.reuse_pattern:
+                patterns = self._superset(dynamic, lookahead() if lookahead else ())
+            else:
+                patterns = {k: union_pattern([m]) for k, m in dynamic.items()}
+            t1 = time.perf_counter()
+            kept = Assembled.build(self, fields, patterns)
+            data = kept.embed(dynamic)
+            kept.update(data, self.A if self.forms.iterate is not None else None)
+            timings["convert"] = time.perf_counter() - t1
+            try:
+                x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+            except BaseException:
+                kept.destroy()
+                raise
+            if self.reuse_pattern:
+                self._kept = kept
+            else:
+                kept.destroy()
+        return x
+
+    def _fluid_iteration(self, fields: list[Field], dynamic: dict, rhs: dict, timings: dict,
+                         lookahead) -> tuple[dict[str, np.ndarray], int]:
+        """Picard or Newton iterates of a nonlinear law (bpf.nonlinear), each one linear solve."""
+        forms, it, comm = self.forms, self.iteration, self.comm
+        w = forms.iterate
+        n = self.layout_u[0]
+        if len(self._history) == 2:  # start from the extrapolation 2 u_n − u_{n−1}
+            w.x.array[:n] = 2 * self._history[1] - self._history[0]
+            w.x.scatter_forward()
+        scale = abs(self.frame.shear_rate) * self.frame.height
+        change, previous = float("nan"), None
+        total: dict[str, float] = {}
+        for k in range(1, it.max_iterations + 1):
+            newton = it.uses_newton(k, self._fresh_iterate)
+            self.A.zeroEntries()
+            assemble_matrix(self.A, forms.jacobian if newton else forms.a_uu)
+            self.A.assemble()
+            step_rhs = dict(rhs)
+            if newton:
+                b = assemble_vector(forms.newton_rhs)
+                b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+                step_rhs["u"] = rhs["u"] + b.array[:n]
+                b.destroy()
+            one: dict[str, float] = {}
+            x = self._linear_solve(fields, dynamic, step_rhs, one, lookahead)
+            for key, value in one.items():
+                total[key] = total.get(key, 0.0) + value if key != "factor_entries" else value
+            u_new = x["u"]
+            local = float(np.max(np.abs(u_new - w.x.array[:n]), initial=0.0))
+            size = float(np.max(np.abs(u_new), initial=0.0))
+            local, size = comm.allreduce(local, op=MPI.MAX), comm.allreduce(size, op=MPI.MAX)
+            previous, change = change if k > 1 else None, local / max(scale, size, 1e-300)
+            w.x.array[:n] = u_new
+            w.x.scatter_forward()
+            self._fresh_iterate = False
+            if not np.isfinite(change):
+                break
+            if it.converged(change, previous, newton):
+                timings.update(total)
+                self._history = (self._history + [u_new.copy()])[-2:]
+                return x, k
+        timings.update(total)
+        raise it.failure(self.fluid.model, k, change)
+
+    def _set_iterate_to_simple_shear(self) -> None:
+        """The iterate w = γ̇ (y − H/2) e_x (the exact solution of the empty frame)."""
+        gdot, H = self.frame.shear_rate, self.frame.height
+        self.forms.iterate.interpolate(lambda x: np.vstack([gdot * (x[1] - 0.5 * H), 0.0 * x[0]]))
+        self._fresh_iterate = True
+        self._history: list[np.ndarray] = []  # the last two converged velocities (owned dofs)
+
+    def reset_iterate(self) -> None:
+        """Forget the previous solutions: the next fluid iteration starts from the homogeneous
+        shear (for a solve unrelated to the last ones; a time loop keeps them)."""
+        if self.forms.iterate is not None:
+            self._set_iterate_to_simple_shear()
 
     def _superset(self, dynamic: dict, ahead: Sequence[tuple[float, RingBlocks | None]]) -> dict:
         """Union of each time-dependent block's pattern now and at the predicted coming steps.
@@ -238,13 +316,13 @@ class FrameProblem:
         return mean
 
     def dissipation(self, u: fem.Function) -> float:
-        """∫_Ω 2η D(u):D(u) dA (the energy identity's right-hand side)."""
+        """∫_Ω σ(u):D(u) dA (the energy identity's right-hand side), with the weak form's quadrature."""
         if not hasattr(self, "_dissipation_form"):
-            from .forms import strain_rate
+            from .fluids.base import strain_rate
 
             self._u_work = fem.Function(self.V)
             D = strain_rate(self._u_work)
-            self._dissipation_form = fem.form(2 * self.forms.viscosity * ufl.inner(D, D) * ufl.dx)
+            self._dissipation_form = fem.form(self.fluid.dissipation(D, self.forms.viscosity) * self.forms.dx_u)
         self._u_work.x.array[:] = u.x.array
         value = fem.assemble_scalar(self._dissipation_form)
         return self.comm.allreduce(value, op=MPI.SUM)
@@ -297,7 +375,11 @@ class Assembled:
                                T.perm)
         solver = MumpsSolver(comm, problem.mumps)
         solver.set_operator(A)
-        return cls(A, solver, fields, is_rows, patterns, writers)
+        out = cls(A, solver, fields, is_rows, patterns, writers)
+        r0 = start["u"]
+        out.velocity_index = index["u"]  # u-field index → AIJ index
+        out.velocity_rows = index["u"][r0: r0 + layout["u"][0]].astype(PETSc.IntType)
+        return out
 
     def fits(self, fields: list[Field]) -> bool:
         return [(f.name, f.size) for f in fields] == [(f.name, f.size) for f in self.fields]
@@ -312,8 +394,14 @@ class Assembled:
             out[key] = d
         return out
 
-    def update(self, data: dict) -> None:
-        """Write the time-dependent values (and their transposes) into the owned rows."""
+    def update(self, data: dict, velocity_block: PETSc.Mat | None = None) -> None:
+        """Write the time-dependent values (and their transposes) into the owned rows, and the
+        re-assembled velocity block of a nonlinear law (same structure as when built)."""
+        if velocity_block is not None:
+            indptr, cols, values = velocity_block.getValuesCSR()
+            rows = self.velocity_rows
+            self.A.setValuesIJV(indptr, self.velocity_index[cols].astype(PETSc.IntType), values,
+                                addv=PETSc.InsertMode.INSERT_VALUES, rowmap=rows)
         for key, d in data.items():
             w, wt, perm = self.writers[key]
             w.write(self.A, d)

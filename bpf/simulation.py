@@ -14,7 +14,9 @@ from mpi4py import MPI
 import numpy as np
 
 from .case import ORDERINGS, dumps
+from .fluids import fluid_from_case
 from .frame import Frame
+from .nonlinear import FluidIteration
 from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
 from .particles import Ellipse, collocation_count
 from .contact import Repulsion, near_contacts
@@ -26,7 +28,7 @@ from .system import MumpsOptions, SolverError
 from .timeint import Kinematics
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
-               "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error"]
+               "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error", "fluid_iterations"]
 PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings", "omega_error"]
 
 
@@ -35,8 +37,11 @@ class OverlapError(ValueError):
 
 
 def frame_from_case(case: dict[str, Any]) -> Frame:
+    """The frame, whose viscosity is the fluid's at the frame's shear rate (the matrix viscosity
+    of homogeneous shear: the scale of relative viscosity, contact forces and error floors)."""
     f = case["frame"]
-    return Frame(f["length"], f["height"], f["shear_rate"], f["viscosity"])
+    eta = float(fluid_from_case(case).viscosity(abs(f["shear_rate"])))
+    return Frame(f["length"], f["height"], f["shear_rate"], eta)
 
 
 @dataclass(frozen=True)
@@ -178,11 +183,13 @@ class Simulation:
         mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"],
                              blr_tolerance=s["blr_tolerance"])
         nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]
-        self.problem = FrameProblem(comm, self.frame, nx, ny, mumps=mumps, reuse_pattern=s["reuse_pattern"])
+        self.fluid = fluid_from_case(case)
+        iteration = FluidIteration(s["fluid_iteration"], s["fluid_tolerance"], s["fluid_max_iterations"])
+        opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=self.fluid, iteration=iteration)
+        self.problem = FrameProblem(comm, self.frame, nx, ny, **opts)
         self.coarse = None
         if case["accuracy"]["two_grid"] and case["particle"]:  # (case.validate: nx, ny even)
-            self.coarse = FrameProblem(comm, self.frame, nx // 2, ny // 2, mumps=mumps,
-                                       reuse_pattern=s["reuse_pattern"])
+            self.coarse = FrameProblem(comm, self.frame, nx // 2, ny // 2, **opts)
         self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
@@ -317,7 +324,8 @@ class Simulation:
                     residual = (power - diss) / max(abs(diss), 1e-300)
                     gap = self.check_overlap(t)
                     bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1],
-                                 st.sigma_yx, diss, residual, gap, sol.sigma_xy_error, sol.n1_error]])
+                                 st.sigma_yx, diss, residual, gap, sol.sigma_xy_error, sol.n1_error,
+                                 sol.fine.iterations]])
                     if parts is not None:
                         rig = sol.rigid
                         parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0],
@@ -344,8 +352,9 @@ class Simulation:
                 # one before the advance that would overlap (its row is rewritten on restart)
                 self._checkpoint(checkpoint, *good)
                 where = f"after step {k}" if written == k else f"at step {k}, t = {k * self.dt:g}"
-                raise type(err)(f"{err} ({where}); the series up to step {written} and a checkpoint "
-                                f"at step {good[0]} are in {out}") from err
+                kept = (f"the series up to step {written} and a checkpoint at step {good[0]} are in {out}"
+                        if written >= 0 else f"no step was written; a checkpoint at step {good[0]} is in {out}")
+                raise type(err)(f"{err} ({where}); {kept}") from err
             finally:
                 bulk.close()
                 if parts is not None:
@@ -376,7 +385,8 @@ class Simulation:
     def _summary(self, out: Path, wall: float, start: int) -> dict[str, Any]:
         """Time averages over ``output.average_window`` (default: the whole run), to summary.json."""
         summary: dict[str, Any] = {"steps": self.steps, "restarted_at_step": start, "wall_time_s": wall,
-                                   "dofs": self.problem.num_dofs, "ranks": self.comm.size}
+                                   "dofs": self.problem.num_dofs, "ranks": self.comm.size,
+                                   "fluid": self.fluid.parameters(), "matrix_viscosity": self.frame.viscosity}
         if self.comm.rank == 0:
             series = read_series(out / "bulk.csv")
             t0, t1 = self.case["output"]["average_window"] or [0.0, self.steps * self.dt]
@@ -400,6 +410,7 @@ class Simulation:
                     "error_estimate": "two-grid" if self.coarse is not None else "none",
                     "error_floors": dict(FLOOR),
                     "estimate_every": self.case["accuracy"]["estimate_every"],
+                    "mean_fluid_iterations": float(np.mean(series["fluid_iterations"][window])),
                 })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)

@@ -61,6 +61,7 @@ except ImportError:  # opened from notebooks/ without the tree on PYTHONPATH
 
 import bpf.forms
 from bpf.blocks import petsc_aij, transpose
+from bpf.fluids import Newtonian
 from bpf.forms import pressure_element, stokes_forms, velocity_element
 from bpf.frame import Frame
 from bpf.manufactured import Manufactured
@@ -88,6 +89,9 @@ print("dolfinx", dolfinx.__version__, "| ufl", ufl.__version__, "| basix", basix
 #
 # with $D(\mathbf u) = (\nabla\mathbf u + \nabla\mathbf u^T)/2$. The sign of the continuity
 # equation is flipped with respect to eq. 16 so that the saddle-point matrix is symmetric.
+# The fluid law enters only through `Fluid.stress` (`bpf.fluids`): the Newtonian law passed here
+# gives the paper's $2\eta D(\mathbf u)$; a generalized-Newtonian one evaluates $\eta(\dot\gamma)$ at
+# the velocity iterate and adds its Newton linearisation (`bpf.nonlinear`).
 # Here is the source of `stokes_forms`:
 
 # %%
@@ -105,7 +109,7 @@ x = ufl.SpatialCoordinate(msh)
 body = ufl.as_vector((ufl.sin(2 * ufl.pi * x[1]), 0.0))
 
 with mock.patch.object(fem, "form", wraps=fem.form) as spy:
-    forms = stokes_forms(msh, viscosity=frame.viscosity, body_force=body)
+    forms = stokes_forms(msh, Newtonian(frame.viscosity), body_force=body)
 ufl_forms = dict(zip(["a_uu", "a_up", "a_pu", "L_u", "q_mass"], [c.args[0] for c in spy.call_args_list]))
 
 for name, form in ufl_forms.items():

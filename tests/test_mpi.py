@@ -16,7 +16,7 @@ from test_cli import TINY
 pytestmark = pytest.mark.serial_only
 HERE = Path(__file__).parent
 PHYSICS = ["test_frame.py", "test_particles.py", "test_rigid.py", "test_simulation.py", "test_pattern.py",
-           "test_correction.py"]
+           "test_correction.py", "test_fluids.py"]
 
 
 def mpirun(*args: str, n: int = 2, cwd: Path = HERE) -> subprocess.CompletedProcess:
@@ -47,11 +47,24 @@ semi_axes = [0.12, 0.12]
 """
 
 
-def test_cli_same_answers_on_one_and_two_ranks(tmp_path):
-    """Two particles (one straddling the sliding edge): bulk.csv and particles.csv agree."""
+CARREAU = """
+[fluid]
+model = "carreau"
+zero_shear_viscosity = 0.5
+time_constant = 2.0
+power_index = 0.4
+"""
+
+
+@pytest.mark.parametrize("fluid", ["newtonian", "carreau"])
+def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
+    """Two particles (one straddling the sliding edge): bulk.csv and particles.csv agree (a
+    Carreau fluid to its iteration tolerance, 1e-9 of the velocity scale)."""
     case = tmp_path / "case.toml"
-    case.write_text(TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8")
-                    .replace("shear_rate = 2.0", "shear_rate = 1.3") + PARTICLES)
+    text = TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8").replace("shear_rate = 2.0", "shear_rate = 1.3")
+    if fluid == "carreau":
+        text = text.replace("viscosity = 0.5\n", "") + CARREAU
+    case.write_text(text + PARTICLES)
     serial = subprocess.run([sys.executable, "-m", "bpf", "run", str(case), "--out", str(tmp_path / "s"), "--quiet"],
                             capture_output=True, text=True)
     assert serial.returncode == 0, serial.stderr

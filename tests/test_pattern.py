@@ -87,9 +87,10 @@ def test_reused_pattern_gives_the_same_run_and_skips_most_analyses(tmp_path):
     assert b0[-1, 2] < b0[8, 2]  # the shift wrapped past L
     x0 = p0[p0[:, 2] == 0, 3]
     assert np.any(np.diff(x0) < -0.5)  # particle 0 (straddling Γ3 throughout) crossed Γ2 → Γ4
-    # N1 of the wall-corrected ring passes 1e-5 here: round-off of the stress entries (~2e-12)
-    # is then larger than the relative tolerance
-    np.testing.assert_allclose(b1[:, 3:5], b0[:, 3:5], rtol=1e-9, atol=3e-12)  # σ_xy, N1
+    # N1 of the wall-corrected ring passes 1e-5 here: round-off of the stress entries (~1e-11,
+    # from the different pivot sequences of a kept and a fresh analysis) is then larger than the
+    # relative tolerance
+    np.testing.assert_allclose(b1[:, 3:5], b0[:, 3:5], rtol=1e-9, atol=2e-11)  # σ_xy, N1
     np.testing.assert_allclose(p1[:, 3:9], p0[:, 3:9], rtol=1e-9, atol=1e-11)  # x, y, Θ, U, V, ω
     assert all(reanalysed[False])
     assert sum(reanalysed[True]) <= len(reanalysed[True]) // 2, reanalysed[True]

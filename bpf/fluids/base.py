@@ -1,0 +1,70 @@
+"""What every fluid law provides (the constitutive module interface).
+
+A law is written once as η(γ̇) in operations that numpy arrays and UFL expressions share, so the
+same expression serves the weak form (eq. 15 with σ = −pI + 2η(γ̇)D), the dissipation of the
+energy identity, the shear-rate field written for ParaView and the plots' viscosity curves.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+import ufl
+
+
+def strain_rate(u: ufl.core.expr.Expr) -> ufl.core.expr.Expr:
+    """Rate-of-deformation tensor D(u) = (∇u + ∇uᵀ)/2."""
+    return ufl.sym(ufl.grad(u))
+
+
+def shear_rate(D: ufl.core.expr.Expr) -> ufl.core.expr.Expr:
+    """The scalar shear rate γ̇ = √(2 D:D) (γ̇ of simple shear is the shear rate itself)."""
+    return ufl.sqrt(2 * ufl.inner(D, D))
+
+
+class Fluid(ABC):
+    """A generalized-Newtonian fluid: σ = −p I + 2 η(γ̇) D."""
+
+    #: the case file's ``[fluid] model``
+    model: str = ""
+    #: whether η is constant (one linear solve per step) or needs the fluid iteration
+    linear: bool = False
+
+    @abstractmethod
+    def viscosity(self, gamma_dot):
+        """η(γ̇) for a numpy array or a UFL expression of γ̇ ≥ 0; finite at γ̇ = 0."""
+
+    @abstractmethod
+    def parameters(self) -> dict[str, Any]:
+        """The ``[fluid]`` table that rebuilds this law (``model`` included)."""
+
+    @property
+    def regularisation(self) -> float:
+        """δ in γ̇_δ = √(2 D:D + δ²), used in the weak form so that the Newton linearisation is
+        defined where the fluid is at rest (inside a rigid ring); far below every rate of the law."""
+        return 0.0
+
+    def weak_shear_rate(self, D: ufl.core.expr.Expr) -> ufl.core.expr.Expr:
+        """γ̇_δ, the shear rate the weak form evaluates η at."""
+        if self.regularisation == 0.0:
+            return shear_rate(D)
+        return ufl.sqrt(2 * ufl.inner(D, D) + self.regularisation ** 2)
+
+    def stress(self, D: ufl.core.expr.Expr, viscosity=None) -> ufl.core.expr.Expr:
+        """The extra stress 2 η D (the pressure enters the weak form separately), with η = η(γ̇_δ)
+        or the given ``viscosity`` (a linear law's fem.Constant, so its forms compile once)."""
+        eta = self.viscosity(self.weak_shear_rate(D)) if viscosity is None else viscosity
+        return 2 * eta * D
+
+    def dissipation(self, D: ufl.core.expr.Expr, viscosity=None) -> ufl.core.expr.Expr:
+        """σ:D, the rate of work per unit area (the energy identity's integrand)."""
+        return ufl.inner(self.stress(D, viscosity), D)
+
+    def shear_stress(self, gamma_dot: float) -> float:
+        """σ_xy of homogeneous simple shear at rate γ̇ (any sign): η(|γ̇|) γ̇."""
+        return float(self.viscosity(np.abs(np.float64(gamma_dot)))) * float(gamma_dot)
+
+    def describe(self) -> str:
+        return ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in self.parameters().items())
