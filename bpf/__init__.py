@@ -2,11 +2,18 @@
 
 Reference implementation of Hwang, Hulsen & Meijer, J. Comput. Phys. 194 (2004) 742 and
 Chung, Kang & Hwang, Korea-Australia Rheol. J. 17 (2005): inertialess Stokes flow of a Newtonian
-fluid in simple shear, Q2/P1-disc elements on a regular quadrilateral mesh, horizontal periodicity
+or generalized-Newtonian fluid (bpf.fluids) in simple shear, Q2/P1-disc elements on a regular quadrilateral mesh, horizontal periodicity
 by nodal collocation, vertical sliding periodicity by a mortar method, rigid particles as rings
 imposed by point collocation, bulk stress from the Lagrange multipliers.
 
 Equation numbers in docstrings refer to Chung, Kang & Hwang (2005).
+
+The public API (what ``python3 -m bpf run`` does, for scripted studies)::
+
+    import bpf
+    case = bpf.load_case("case.toml")     # validated, defaults filled; bpf.CaseError on bad input
+    case["mesh"]["nx"] = 96               # edit freely: bpf.run validates what it is given
+    summary = bpf.run(case, out="DIR")    # runs, writes DIR/{bulk,particles}.csv, summary.json ...
 """
 
 import os as _os
@@ -28,3 +35,40 @@ def _one_blas_thread_per_rank() -> None:
 
 
 _one_blas_thread_per_rank()
+
+
+from pathlib import Path as _Path  # noqa: E402
+from typing import Any as _Any  # noqa: E402
+
+from .case import CaseError, load as _load, validate as _validate  # noqa: E402
+
+
+def load_case(path: str | _Path) -> dict[str, _Any]:
+    """Read a case file (TOML), validate it and fill every default; raises CaseError naming
+    every problem (by key) at once."""
+    return _load(path)
+
+
+def run(case: dict[str, _Any] | str | _Path, out: str | _Path, *, force: bool = False, restart: bool = False,
+        progress: bool = False, comm=None) -> dict[str, _Any]:
+    """Run a case (a dict, validated here whether or not it came from ``load_case``, or a case
+    file) into the folder ``out`` and return summary.json's content. As the CLI: an ``out`` that
+    holds a run is refused unless ``force`` (or ``restart``, which continues it from its
+    checkpoint and takes the case from ``out/case.toml``). Collective under MPI (``comm``
+    defaults to COMM_WORLD)."""
+    from mpi4py import MPI
+
+    from .simulation import Simulation
+
+    out = _Path(out)
+    comm = comm or MPI.COMM_WORLD
+    if restart:
+        validated = _load(out / "case.toml")
+    else:
+        if (out / "bulk.csv").exists() and not force:
+            raise FileExistsError(f"{out} already holds a run; pass force=True to overwrite it, or restart=True")
+        validated = _validate(case) if isinstance(case, dict) else _load(case)
+    return Simulation(validated, comm).run(out, progress=progress, restart=restart)
+
+
+__all__ = ["CaseError", "load_case", "run", "__version__"]
