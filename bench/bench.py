@@ -27,11 +27,9 @@ import argparse
 import csv
 import platform
 import resource
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import bpf  # noqa: E402,F401  (first: under mpirun it sets one BLAS thread per rank before the BLAS loads)
 from mpi4py import MPI  # noqa: E402
 from petsc4py import PETSc  # noqa: E402

@@ -11,10 +11,9 @@ from typing import IO, Sequence
 from mpi4py import MPI
 
 import numpy as np
-import ufl
 from dolfinx import fem, io
 
-from .forms import strain_rate
+from .fluids.base import shear_rate, strain_rate
 
 
 class CsvSeries:
@@ -89,7 +88,7 @@ class FieldWriter:
         self._p = fem.Function(Q)
         D = strain_rate(self.u_out)
         points = W.element.interpolation_points()
-        self._rate_expr = fem.Expression(ufl.sqrt(2 * ufl.inner(D, D)), points)
+        self._rate_expr = fem.Expression(shear_rate(D), points)
         self._p_expr = fem.Expression(self._p, points)
         comm = mesh.comm
         self._wu = io.VTXWriter(comm, str(folder / "velocity.bp"), [self.u_out], engine="BP4")

@@ -176,10 +176,9 @@ def shear_rate_field(run: Run, step: int, resolution: int = 200):
     """
     from mpi4py import MPI
 
-    import ufl
     from dolfinx import fem
 
-    from .forms import strain_rate
+    from .fluids.base import shear_rate, strain_rate
     from .simulation import Particles
     from .problem import FrameProblem
 
@@ -196,7 +195,7 @@ def shear_rate_field(run: Run, step: int, resolution: int = 200):
     W = fem.functionspace(problem.mesh, ("DG", 2))
     rate = fem.Function(W)
     D = strain_rate(sol.u)
-    rate.interpolate(fem.Expression(ufl.sqrt(2 * ufl.inner(D, D)), W.element.interpolation_points()))
+    rate.interpolate(fem.Expression(shear_rate(D), W.element.interpolation_points()))
     xs = (np.arange(resolution) + 0.5) / resolution
     X, Y = np.meshgrid(xs * frame.length, xs * frame.height)
     pts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])

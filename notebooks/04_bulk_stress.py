@@ -266,7 +266,7 @@ for ax, k, label in ((axes[0], 1, r"$\langle\sigma_{xy}\rangle - \eta\dot\gamma$
         ax.axhline(r[key] - (tau if k == 1 else 0), color="k", ls=ls, lw=0.8, label=f"body-fitted, h_near = {hn}")
     ax.set_xlabel("ring mesh h"); ax.set_title(label); ax.grid(True, alpha=0.3); ax.legend(fontsize=8)
     ax.set_xlim(0, hs.max() * 1.1)
-fig.suptitle(f"a_s = 4 ellipse at the centre, Θ = π/5, Δ = 0")
+fig.suptitle("a_s = 4 ellipse at the centre, Θ = π/5, Δ = 0")
 fig.tight_layout()
 
 # %% [markdown]

@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bpf.batch import run_cases  # noqa: E402
 from bpf.correction import FLOOR, LEGACY_FLOOR, period_error, refloor, window_mean  # noqa: E402

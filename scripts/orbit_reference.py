@@ -18,12 +18,10 @@ Writes results/orbit_reference/as<a_s>_<grid>.json and prints a table; results/o
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bpf.particles import jeffery_period  # noqa: E402
 from bpf.reference_orbit import OrbitTable, mirror_defect, orbit, tabulate  # noqa: E402
 

@@ -126,7 +126,7 @@ def summarise(path: Path) -> None:
     """Worst errors per scheme and mesh; for the default scheme the worst ratio error/estimate."""
     rows = list(csv.DictReader(open(path)))
     f = lambda r, k: float(r[k])  # noqa: E731
-    print(f"\n| scheme | nx | max ω error (rel.) | max σ_xy − ηγ̇ error (rel.) | max N1 error | max error/estimate (ω, σ_xy, N1) |")
+    print("\n| scheme | nx | max ω error (rel.) | max σ_xy − ηγ̇ error (rel.) | max N1 error | max error/estimate (ω, σ_xy, N1) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for scheme in dict.fromkeys(r["scheme"] for r in rows):
         for n in sorted({int(r["nx"]) for r in rows}):

@@ -6,8 +6,6 @@ import numpy as np
 import pytest
 import scipy.integrate
 from conftest import COMM, l2_norm
-from dolfinx import fem
-from petsc4py import PETSc
 
 from bpf.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
 from bpf.manufactured import Manufactured
