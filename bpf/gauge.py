@@ -14,7 +14,10 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
+from .blocks import row_range
+from .constraints import Instant
 from .pointeval import PointEvaluator
+from .system import Field
 
 
 def gauge_blocks(
@@ -47,3 +50,27 @@ def gauge_blocks(
     n_p = Q.dofmap.index_map.size_global
     pre = sp.csr_matrix((values_p, (np.full(len(dofs), 2), dofs)), shape=(3, n_p))
     return vel, pre
+
+
+class Gauges:
+    """The constraint (bpf.constraints): field "gauge" (u_x, u_y at ``point``, ∫_{K_c} p), static."""
+
+    static = True
+
+    def __init__(self, V: fem.FunctionSpace, Q: fem.FunctionSpace, p_mass: np.ndarray, evaluator: PointEvaluator,
+                 point: np.ndarray):
+        self.point = np.asarray(point, dtype=float)
+        self.velocity, self.pressure = gauge_blocks(V, Q, p_mass, evaluator, self.point)
+
+    def fields(self, instant: Instant | None, comm) -> list[Field]:
+        r0, r1 = row_range(3, comm)
+        return [Field("gauge", r1 - r0, 3)]
+
+    def blocks(self, instant: Instant | None) -> dict:
+        return {("gauge", "u"): self.velocity, ("gauge", "p"): self.pressure}
+
+    def rhs(self, instant: Instant | None, comm) -> dict:
+        return {}
+
+    def blocks_ahead(self, ahead) -> dict:
+        return {}

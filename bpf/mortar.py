@@ -14,8 +14,10 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
-from .blocks import gather_side
+from .blocks import gather_side, row_range
+from .constraints import Instant
 from .frame import Frame
+from .system import Field
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(3)
 
@@ -67,7 +69,10 @@ class Mortar:
 
 
 class SlidingMortar:
-    """Builds the mortar block for any shift; the side nodes are gathered once."""
+    """Builds the mortar block for any shift; the side nodes are gathered once. As a constraint
+    (bpf.constraints): field "sliding" (λᵛ), time-dependent through the shift."""
+
+    static = False
 
     def __init__(self, V: fem.FunctionSpace, frame: Frame, h: float):
         self.frame = frame
@@ -76,6 +81,27 @@ class SlidingMortar:
         self.n_cols = 2 * V.dofmap.index_map.size_global
         self.n_multipliers = len(self.top.vertices) - 1  # periodic: vertex at x = L is x = 0
         self._tol = 1e-12 * frame.length
+        self._last: tuple[float, Mortar] | None = None
+
+    def at(self, shift: float) -> Mortar:
+        """The block at ``shift`` (the last one is kept: blocks, right-hand side and the bulk
+        stress of one solve share it)."""
+        if self._last is None or self._last[0] != float(shift):
+            self._last = (float(shift), self.assemble(shift))
+        return self._last[1]
+
+    def fields(self, instant: Instant, comm) -> list[Field]:
+        r0, r1 = row_range(self.size, comm)
+        return [Field("sliding", r1 - r0, self.size)]
+
+    def blocks(self, instant: Instant) -> dict:
+        return {("sliding", "u"): self.at(instant.shift).matrix}
+
+    def rhs(self, instant: Instant, comm) -> dict:
+        return {"sliding": self.at(instant.shift).rhs[slice(*row_range(self.size, comm))]}
+
+    def blocks_ahead(self, ahead) -> dict:
+        return {("sliding", "u"): [self.assemble(i.shift).matrix for i in ahead]}
 
     @property
     def size(self) -> int:

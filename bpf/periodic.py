@@ -6,8 +6,10 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
-from .blocks import gather_side
+from .blocks import gather_side, row_range
+from .constraints import Instant
 from .frame import Frame
+from .system import Field
 
 
 def horizontal_periodicity(V: fem.FunctionSpace, frame: Frame, h: float) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -31,3 +33,25 @@ def horizontal_periodicity(V: fem.FunctionSpace, frame: Frame, h: float) -> tupl
     n_cols = 2 * V.dofmap.index_map.size_global
     block = sp.csr_matrix((vals, (rows, cols.ravel())), shape=(2 * n, n_cols))
     return block, y_left
+
+
+class HorizontalPeriodicity:
+    """The constraint (bpf.constraints): field "periodic" (λʰ, two per node of Γ4), static."""
+
+    static = True
+
+    def __init__(self, V: fem.FunctionSpace, frame: Frame, h: float):
+        self.matrix, self.ordinates = horizontal_periodicity(V, frame, h)
+
+    def fields(self, instant: Instant | None, comm) -> list[Field]:
+        r0, r1 = row_range(self.matrix.shape[0], comm)
+        return [Field("periodic", r1 - r0, self.matrix.shape[0])]
+
+    def blocks(self, instant: Instant | None) -> dict:
+        return {("periodic", "u"): self.matrix}
+
+    def rhs(self, instant: Instant | None, comm) -> dict:
+        return {}
+
+    def blocks_ahead(self, ahead) -> dict:
+        return {}

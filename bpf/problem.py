@@ -1,9 +1,13 @@
 """The instantaneous Stokes problem in the sliding bi-periodic frame: build once, solve per shift.
 
-The Stokes blocks, the horizontal collocation block and the gauges do not change in time and are
-assembled once; the mortar block (and, with particles, the ring blocks) are rebuilt per solve and
-written into a kept matrix whose superset sparsity pattern covers the coming steps, so that MUMPS
-refactorises numerically until an entry leaves the pattern (bpf.pattern).
+The problem is the Stokes blocks (bpf.forms, with the fluid law) and a list of constraints behind
+one interface (bpf.constraints): horizontal periodicity (field "periodic"), the sliding mortar
+("sliding"), the gauges ("gauge") and the rigid rings ("ring", "rigid"). The Stokes blocks and
+the static constraints' are assembled once; the time-dependent constraints' blocks are rebuilt
+per solve and written into a kept matrix whose superset sparsity pattern covers the coming steps
+(each constraint's ``blocks_ahead``), so that MUMPS refactorises numerically until an entry
+leaves the pattern (bpf.pattern). A nonlinear fluid re-assembles the velocity block per iterate
+(bpf.nonlinear) into the same pattern.
 """
 
 from __future__ import annotations
@@ -20,17 +24,18 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
-from .blocks import petsc_aij, row_range, space_layout, transpose
+from .blocks import petsc_aij, space_layout, transpose
+from .constraints import Constraint, Instant, layout
 from .fluids import Fluid, Newtonian
 from .forms import StokesForms, stokes_forms
 from .frame import Frame
-from .gauge import gauge_blocks
+from .gauge import Gauges
 from .mesh import create_frame_mesh
 from .mortar import Mortar, SlidingMortar
 from .nonlinear import FluidIteration
-from .periodic import horizontal_periodicity
+from .periodic import HorizontalPeriodicity
 from .pointeval import PointEvaluator
-from .rigid import RingBlocks, both_components
+from .rigid import RigidRings, RingBlocks
 from .stress import BulkStress, bulk_stress
 from .pattern import RowWriter, Transposed, embed, union_pattern
 from .system import Field, MumpsOptions, MumpsSolver, NestSystem, SolverError, field_rhs, field_solution
@@ -100,11 +105,6 @@ class FrameProblem:
             b.destroy()
 
         self.evaluator = PointEvaluator(V)
-        h_csr, self.periodic_y = horizontal_periodicity(V, frame, self.h)
-        self.layout_h = self._layout(h_csr.shape[0])
-        self.Ch = petsc_aij(h_csr, self.layout_h, self.layout_u, comm)
-        self.ChT = transpose(self.Ch)
-
         mass = assemble_vector(self.forms.q_mass)
         self._p_mass = mass.array[: self.layout_p[0]].copy()  # ∫ q dA; DPC: no shared dofs
         mass.destroy()
@@ -112,19 +112,33 @@ class FrameProblem:
         one.interpolate(lambda x: np.ones(x.shape[1]))
         self._p_one = one.x.array.copy()  # coefficients of the constant pressure 1
 
-        self.gauge_point = frame.center
-        gu, gp = gauge_blocks(V, Q, self._p_mass, self.evaluator, self.gauge_point)
-        self.layout_g = self._layout(3)
-        self.Gu = petsc_aij(gu, self.layout_g, self.layout_u, comm)
-        self.Gp = petsc_aij(gp, self.layout_g, self.layout_p, comm)
-        self.GuT, self.GpT = transpose(self.Gu), transpose(self.Gp)
-
+        self.periodic = HorizontalPeriodicity(V, frame, self.h)
         self.sliding = SlidingMortar(V, frame, self.h)
-        self.layout_v = self._layout(self.sliding.size)
+        self.gauges = Gauges(V, Q, self._p_mass, self.evaluator, frame.center)
+        self.rigid = RigidRings(self.evaluator, self.layout_u[1], frame, self.h)
+        self.gauge_point = self.gauges.point
+        # the static blocks (and their transposes) as distributed AIJ, assembled once
+        self.static_blocks: dict[tuple[str, str], PETSc.Mat] = {("u", "u"): self.A, ("u", "p"): self.Bt,
+                                                                 ("p", "u"): self.B}
+        self.constraints: list[Constraint] = []
+        for c in (self.periodic, self.sliding, self.gauges, self.rigid):
+            self.add_constraint(c)
 
-    def _layout(self, n: int) -> tuple[int, int]:
-        r0, r1 = row_range(n, self.comm)
-        return r1 - r0, n
+    def add_constraint(self, constraint: Constraint) -> None:
+        """Add a constraint (bpf.constraints) to the system; a static one's blocks are assembled
+        now. Its fields follow those of the constraints already there."""
+        self._discard()
+        self.constraints.append(constraint)
+        if not constraint.static:
+            return
+        sizes = {"u": self.layout_u, "p": self.layout_p}
+        for c in self.constraints:
+            if c.static:
+                sizes.update({f.name: layout(f) for f in c.fields(None, self.comm)})
+        for (r, col), M in constraint.blocks(None).items():
+            mat = petsc_aij(M, sizes[r], sizes[col], self.comm)
+            self.static_blocks[(r, col)] = mat
+            self.static_blocks[(col, r)] = transpose(mat)
 
     @property
     def num_dofs(self) -> int:
@@ -146,16 +160,10 @@ class FrameProblem:
         comm = self.comm
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        mortar = self.sliding.assemble(shift)
-        fields = [Field("u", *self.layout_u), Field("p", *self.layout_p),
-                  Field("h", *self.layout_h), Field("v", *self.layout_v), Field("g", *self.layout_g)]
-        dynamic = {("v", "u"): mortar.matrix}
-        rhs = {"u": self.rhs_u, "v": mortar.rhs[slice(*row_range(len(mortar.rhs), comm))]}
+        instant = Instant(shift, rings, loads)
+        fields, dynamic, rhs = self._system_at(instant)
+        mortar = self.sliding.at(shift)
         with_rings = rings is not None and rings.num_points > 0
-        if with_rings:
-            fields += rings.fields(comm)
-            dynamic.update(rings.blocks(self.evaluator, self.layout_u[1]))
-            rhs.update(rings.rhs_entries(comm, loads))
         timings["blocks"] = time.perf_counter() - t0
         self.reanalysed = False
         if self.forms.iterate is None:
@@ -172,16 +180,44 @@ class FrameProblem:
         p.x.scatter_forward()
         p_mean = self._zero_mean(p)
         multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p")}
-        lam_ring = multipliers.get("c")
         offsets = rings.offsets if with_rings else None
-        stress = bulk_stress(self.frame, multipliers["h"], multipliers["v"], mortar,
-                             multipliers["g"], self.gauge_point, lam_ring, offsets,
+        stress = bulk_stress(self.frame, multipliers["periodic"], multipliers["sliding"], mortar,
+                             multipliers["gauge"], self.gauge_point, multipliers.get("ring"), offsets,
                              pressure_shift=p_mean, extra=extra_stress)
-        rigid = multipliers.get("r", np.zeros(0)).reshape(-1, 3)
+        rigid = multipliers.pop("rigid", np.zeros(0)).reshape(-1, 3)
         PETSc.garbage_cleanup(comm)  # parallel PETSc objects dropped this step (see MumpsSolver.destroy)
         timings["total"] = time.perf_counter() - t0
         self.last_timings = timings
         return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar, iterations)
+
+    def _system_at(self, instant: Instant) -> tuple[list[Field], dict, dict]:
+        """The fields, the time-dependent blocks (global CSR) and the right-hand side at an
+        instant, from the constraints (the static blocks are ``static_blocks``)."""
+        fields, dynamic = [Field("u", *self.layout_u), Field("p", *self.layout_p)], {}
+        rhs = {"u": self.rhs_u}
+        for c in self.constraints:  # fields in the constraints' order, static or not
+            fields += c.fields(instant, self.comm)
+            if not c.static:
+                dynamic.update(c.blocks(instant))
+            rhs.update(c.rhs(instant, self.comm))
+        return fields, dynamic, rhs
+
+    def nest_at(self, shift: float, rings: RingBlocks | None = None,
+                loads: np.ndarray | None = None) -> tuple[NestSystem, dict, list[PETSc.Mat]]:
+        """The whole system at an instant as a NestSystem (to look at, e.g. notebook 01), its
+        right-hand side entries, and the Mats made for it (the caller destroys them)."""
+        fields, dynamic, rhs = self._system_at(Instant(shift, rings, loads))
+        system = NestSystem(self.comm, fields)
+        for (r, c), M in self.static_blocks.items():
+            system.set(r, c, M)
+        sizes = {f.name: layout(f) for f in fields}
+        made = []
+        for (r, c), M in dynamic.items():
+            mat = petsc_aij(M, sizes[r], sizes[c], self.comm)
+            made += [mat, transpose(mat)]
+            system.set(r, c, made[-2])
+            system.set(c, r, made[-1])
+        return system, rhs, made
 
     def _linear_solve(self, fields: list[Field], dynamic: dict, rhs: dict, timings: dict,
                       lookahead) -> dict[str, np.ndarray]:
@@ -280,27 +316,15 @@ class FrameProblem:
             self._set_iterate_to_simple_shear()
 
     def _superset(self, dynamic: dict, ahead: Sequence[tuple[float, RingBlocks | None]]) -> dict:
-        """Union of each time-dependent block's pattern now and at the predicted coming steps.
-
-        The predicted collocation points are widened by a quarter element in ±x and ±y, so that a
-        small error of the prediction near a cell edge does not fall outside the pattern.
-        """
+        """Union of each time-dependent block's pattern now and at the predicted coming steps
+        (each constraint's ``blocks_ahead``)."""
         mats = {k: [m] for k, m in dynamic.items()}
-        for s, _ in ahead:
-            mats[("v", "u")].append(self.sliding.assemble(s).matrix)
-        if ("c", "u") in dynamic:
-            n_rows = dynamic[("c", "u")].shape[0]
-            points = [r.mapped for _, r in ahead if r is not None and 2 * r.num_points == n_rows]
-            if points:
-                P = np.stack(points)  # (steps, M, 2)
-                e = 0.25 * self.h
-                widened = np.concatenate([P] + [P + d for d in ([e, 0], [-e, 0], [0, e], [0, -e])])
-                widened[..., 0] = np.clip(widened[..., 0], 0.0, self.frame.length)
-                widened[..., 1] = np.clip(widened[..., 1], 0.0, self.frame.height)
-                nodes = self.evaluator.nodes(widened.reshape(-1, 2))
-                point = np.tile(np.arange(n_rows // 2), len(widened))
-                mats[("c", "u")].append(both_components(point, nodes, np.ones(nodes.shape), n_rows // 2,
-                                                        self.layout_u[1]))
+        instants = [Instant(s, r) for s, r in ahead]
+        for c in self.constraints:
+            if not c.static:
+                for key, more in c.blocks_ahead(instants).items():
+                    if key in mats:
+                        mats[key] += [m for m in more if m.shape == mats[key][0].shape]
         return {k: union_pattern(v) for k, v in mats.items()}
 
     def _discard(self) -> None:
@@ -345,9 +369,7 @@ class Assembled:
         """Nest of the static blocks and of the patterns (values zero), converted to AIJ."""
         comm = problem.comm
         system = NestSystem(comm, list(fields))
-        for r, c, M in (("u", "u", problem.A), ("u", "p", problem.Bt), ("p", "u", problem.B),
-                        ("h", "u", problem.Ch), ("u", "h", problem.ChT), ("g", "u", problem.Gu),
-                        ("u", "g", problem.GuT), ("g", "p", problem.Gp), ("p", "g", problem.GpT)):
+        for (r, c), M in problem.static_blocks.items():
             system.set(r, c, M)
         layout = {f.name: (f.local, f.size) for f in fields}
         transposed = {key: Transposed.of(P) for key, P in patterns.items()}

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from petsc4py import PETSc
 
-from .blocks import petsc_aij, row_range, transpose
+from .blocks import row_range
+from .constraints import Instant
 from .frame import Frame
 from .pointeval import PointEvaluator
-from .system import Field, NestSystem
+from .system import Field
 
 
 def both_components(point: np.ndarray, nodes: np.ndarray, values: np.ndarray, n_points: int,
@@ -78,41 +78,59 @@ class RingBlocks:
         """−n_k f for every collocation row (interleaved x, y)."""
         return (-self.crossings[:, None] * self.frame.jump[None, :]).ravel()
 
-    def fields(self, comm) -> list[Field]:
-        """The ring multipliers 'c' (2 per point) and rigid-body unknowns 'r' (3 per particle)."""
-        nc, nr = 2 * self.num_points, 3 * self.num_particles
+
+class RigidRings:
+    """The constraint (bpf.constraints): fields "ring" (λᵖ, two per collocation point) and
+    "rigid" (U, V, ω per particle), time-dependent through the rings of the instant.
+
+    Blocks: Cᵖ ("ring", "u"), −R ("ring", "rigid"); right-hand side −n_k f on "ring" and the
+    external loads (F, T) on "rigid": the balance rows become −Σ_k λ_k = F, −Σ_k r_k × λ_k = T.
+    """
+
+    static = False
+
+    def __init__(self, evaluator: PointEvaluator, n_u: int, frame: Frame, h: float):
+        self.evaluator, self.n_u, self.frame, self.h = evaluator, int(n_u), frame, float(h)
+
+    @staticmethod
+    def _active(instant: Instant) -> bool:
+        return instant.rings is not None and instant.rings.num_points > 0
+
+    def fields(self, instant: Instant, comm) -> list[Field]:
+        if not self._active(instant):
+            return []
+        nc, nr = 2 * instant.rings.num_points, 3 * instant.rings.num_particles
         c_range, r_range = row_range(nc, comm), row_range(nr, comm)
-        return [Field("c", c_range[1] - c_range[0], nc), Field("r", r_range[1] - r_range[0], nr)]
+        return [Field("ring", c_range[1] - c_range[0], nc), Field("rigid", r_range[1] - r_range[0], nr)]
 
-    def blocks(self, evaluator: PointEvaluator, n_u: int) -> dict[tuple[str, str], sp.csr_matrix]:
-        """The time-dependent blocks (global CSR): Cᵖ (rows 'c', columns 'u') and −R ('c', 'r')."""
-        return {("c", "u"): self.collocation_matrix(evaluator, n_u), ("c", "r"): -self.rigid_matrix()}
+    def blocks(self, instant: Instant) -> dict:
+        if not self._active(instant):
+            return {}
+        rings = instant.rings
+        return {("ring", "u"): rings.collocation_matrix(self.evaluator, self.n_u), ("ring", "rigid"): -rings.rigid_matrix()}
 
-    def rhs_entries(self, comm, loads: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Owned right-hand side entries: −n_k f on 'c'; the external loads (F, T) on 'r'.
-
-        ``loads`` (N, 3) are external forces and torques on the particles (e.g. a contact
-        repulsion): the balance rows become −Σ_k λ_k = F, −Σ_k r_k × λ_k = T.
-        """
-        out = {"c": self.rhs()[slice(*row_range(2 * self.num_points, comm))]}
-        if loads is not None:
-            out["r"] = np.asarray(loads, dtype=float).ravel()[slice(*row_range(3 * self.num_particles, comm))]
+    def rhs(self, instant: Instant, comm) -> dict:
+        if not self._active(instant):
+            return {}
+        rings = instant.rings
+        out = {"ring": rings.rhs()[slice(*row_range(2 * rings.num_points, comm))]}
+        if instant.loads is not None:
+            out["rigid"] = np.asarray(instant.loads, dtype=float).ravel()[slice(*row_range(3 * rings.num_particles, comm))]
         return out
 
-    def install(
-        self, system: NestSystem, evaluator: PointEvaluator, layout_u: tuple[int, int], rhs: dict,
-        loads: np.ndarray | None = None,
-    ) -> list[PETSc.Mat]:
-        """Add the ring fields 'c' and 'r' and their blocks to ``system``; returns the new Mats."""
-        comm = system.comm
-        fc, fr = self.fields(comm)
-        system.fields += [fc, fr]
-        layout_c, layout_r = (fc.local, fc.size), (fr.local, fr.size)
-        blocks = self.blocks(evaluator, layout_u[1])
-        Cc = petsc_aij(blocks[("c", "u")], layout_c, layout_u, comm)
-        R = petsc_aij(blocks[("c", "r")], layout_c, layout_r, comm)
-        CcT, RT = transpose(Cc), transpose(R)
-        for key, M in ((("c", "u"), Cc), (("u", "c"), CcT), (("c", "r"), R), (("r", "c"), RT)):
-            system.set(*key, M)
-        rhs.update(self.rhs_entries(comm, loads))
-        return [Cc, CcT, R, RT]
+    def blocks_ahead(self, ahead: list[Instant]) -> dict:
+        """Patterns of Cᵖ at the predicted collocation points, each widened by a quarter element
+        in ±x and ±y, so that a small error of the prediction near a cell edge stays inside."""
+        points = [i.rings.mapped for i in ahead if self._active(i)]
+        if not points:
+            return {}
+        n_points = len(points[0])
+        points = [p for p in points if len(p) == n_points]
+        P = np.stack(points)  # (steps, M, 2)
+        e = 0.25 * self.h
+        widened = np.concatenate([P] + [P + d for d in ([e, 0], [-e, 0], [0, e], [0, -e])])
+        widened[..., 0] = np.clip(widened[..., 0], 0.0, self.frame.length)
+        widened[..., 1] = np.clip(widened[..., 1], 0.0, self.frame.height)
+        nodes = self.evaluator.nodes(widened.reshape(-1, 2))
+        point = np.tile(np.arange(n_points), len(widened))
+        return {("ring", "u"): [both_components(point, nodes, np.ones(nodes.shape), n_points, self.n_u)]}

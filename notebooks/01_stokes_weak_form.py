@@ -60,7 +60,6 @@ except ImportError:  # opened from notebooks/ without the tree on PYTHONPATH
     import bpf
 
 import bpf.forms
-from bpf.blocks import petsc_aij, transpose
 from bpf.fluids import Newtonian
 from bpf.forms import pressure_element, stokes_forms, velocity_element
 from bpf.frame import Frame
@@ -69,7 +68,6 @@ from bpf.mesh import create_frame_mesh
 from bpf.particles import Ellipse, collocation_count
 from bpf.problem import FrameProblem
 from bpf.rigid import RingBlocks
-from bpf.system import Field, NestSystem
 
 COMM = MPI.COMM_SELF  # the notebook is serial
 T0 = time.perf_counter()
@@ -166,12 +164,16 @@ for n in (4, 8, 16, 32, 64):  # Try: other sizes
 # %% [markdown]
 # ## The saddle-point matrix as a `MatNest`
 #
-# `FrameProblem` assembles the time-independent blocks once: $A$ (viscous), $B$ and $B^T$
-# (divergence), $C^h$ (horizontal periodicity by nodal collocation), the gauges $G_u, G_p$. Per
-# solve it adds the sliding-mortar block $C^v(\Delta)$ and, with particles, the ring blocks
-# $C^p$ and $R$ (`RingBlocks.install`). The lines below are the block-setting lines of
-# `FrameProblem.solve`, applied to `bpf`'s own objects, so that we can look at the matrix
-# instead of solving it. **Try:** the mesh size, the shift, removing the particle.
+# Every constraint is an object with one small interface (`bpf.constraints.Constraint`): the
+# fields it adds (its Lagrange multipliers, and for the rings the rigid-body velocities), its
+# blocks at an instant (the sliding shift Δ and the particles' rings), its right-hand side, and
+# whether it is static. `FrameProblem` keeps a list of them: horizontal periodicity by nodal
+# collocation (field `periodic`, $C^h$), the sliding mortar (`sliding`, $C^v(\Delta)$), the
+# gauges (`gauge`, $G_u, G_p$) and the rigid rings (`ring`, $C^p$, and `rigid`, $R$). The static
+# blocks — $A$ (viscous), $B$, $B^T$ (divergence) and the static constraints' — are assembled
+# once; `FrameProblem.nest_at` adds the time-dependent ones at an instant, exactly as a solve
+# does, so that we can look at the matrix instead of solving it. **Try:** the mesh size, the
+# shift, removing the particle.
 
 # %%
 n, shift = 6, 0.3
@@ -179,24 +181,14 @@ problem = FrameProblem(COMM, frame, n, n)
 shape = Ellipse(0.3, 0.075)
 rings = RingBlocks.build(frame, shift, [frame.center], [shape.boundary_offsets(0.6, collocation_count(shape, problem.h))])
 
-mortar = problem.sliding.assemble(shift)
-Cv = petsc_aij(mortar.matrix, problem.layout_v, problem.layout_u, COMM)
-CvT = transpose(Cv)
-system = NestSystem(COMM, [Field("u", *problem.layout_u), Field("p", *problem.layout_p),
-                           Field("h", *problem.layout_h), Field("v", *problem.layout_v),
-                           Field("g", *problem.layout_g)])
-for r, c, M in (("u", "u", problem.A), ("u", "p", problem.Bt), ("p", "u", problem.B),
-                ("h", "u", problem.Ch), ("u", "h", problem.ChT), ("v", "u", Cv), ("u", "v", CvT),
-                ("g", "u", problem.Gu), ("u", "g", problem.GuT), ("g", "p", problem.Gp),
-                ("p", "g", problem.GpT)):
-    system.set(r, c, M)
-rhs = {"u": problem.rhs_u, "v": mortar.rhs}
-extra = rings.install(system, problem.evaluator, problem.layout_u, rhs)  # adds fields "c", "r"
+print("constraints:", ", ".join(f"{type(c).__name__} ({'static' if c.static else 'time-dependent'})"
+                                for c in problem.constraints))
+system, rhs, made = problem.nest_at(shift, rings)
 nest = system.nest()
 
-print("field  size")
+print("field     size")
 for f in system.fields:
-    print(f"  {f.name:>3}  {f.size}")
+    print(f"  {f.name:>8}  {f.size}")
 print("blocks (row, col): nonzeros")
 for (r, c), M in system.blocks.items():
     print(f"  ({r},{c}) {M.getSize()}: {M.getInfo()['nz_used']:.0f}")
@@ -211,7 +203,7 @@ nest.convert("aij")
 ai, aj, av = nest.getValuesCSR()
 K = sp.csr_matrix((av.copy(), aj.copy(), ai.copy()), shape=nest.getSize())
 nest.destroy()
-for M in [Cv, CvT, *extra]:
+for M in made:
     M.destroy()
 
 sizes = [f.size for f in system.fields]
@@ -335,7 +327,7 @@ def infsup_frame(n, family, shift=0.37):
     A = to_scipy(assemble_matrix(fem.form((ufl.inner(ufl.grad(u), ufl.grad(v)) + ufl.inner(u, v)) * ufl.dx)))
     B = to_scipy(assemble_matrix(fem.form(-q * ufl.div(u) * ufl.dx)))
     M = to_scipy(assemble_matrix(fem.form(p * q * ufl.dx)))
-    C = sp.vstack([to_scipy(pb.Ch), pb.sliding.assemble(shift).matrix]).toarray()
+    C = sp.vstack([pb.periodic.matrix, pb.sliding.assemble(shift).matrix]).toarray()
     Z = sla.null_space(C)  # a basis of the constrained velocity space
     Bz = B @ Z
     S = Bz @ np.linalg.solve(Z.T @ (A @ Z), Bz.T)

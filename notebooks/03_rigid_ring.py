@@ -133,7 +133,7 @@ def spacing_study(nx):
         rows = problem.evaluator.rows(center + dense)
         uh = np.einsum("kj,kjc->kc", rows.values, sol.u.x.array.reshape(-1, 2)[rows.nodes])
         rigid = np.array([U, V]) + omega * np.column_stack([-dense[:, 1], dense[:, 0]])
-        runs[spacing] = dict(count=count, lam=sol.multipliers["c"].reshape(-1, 2), sigma=sol.stress.sigma_xy,
+        runs[spacing] = dict(count=count, lam=sol.multipliers["ring"].reshape(-1, 2), sigma=sol.stress.sigma_xy,
                              omega=omega, slip=float(np.sqrt(np.mean(np.sum((uh - rigid) ** 2, axis=1)))))
         print(f"{nx}x{nx}, spacing {spacing:4}: M = {count:3d} points, <sigma_xy> = {sol.stress.sigma_xy:.5f}, "
               f"omega = {omega:+.5f}, rms slip on the ellipse = {runs[spacing]['slip']:.2e}")

@@ -115,16 +115,19 @@ report("one ellipse at the centre", centred)
 def parts(sol, rings):
     m = sol.multipliers
     zero = {k: np.zeros_like(v) for k, v in m.items()}
-    lam_ring = m.get("c")
+    lam_ring = m.get("ring")
     offsets = rings.offsets if rings is not None else None
+    periodic, sliding, gauge = m["periodic"], m["sliding"], m["gauge"]
+    z_periodic, z_sliding, z_gauge = zero["periodic"], zero["sliding"], zero["gauge"]
+    point = problem.gauge_point
     split = {
-        "horizontal λʰ": bulk_stress(frame, m["h"], zero["v"], sol.mortar, zero["g"], problem.gauge_point),
-        "mortar λᵛ (eq. 24)": bulk_stress(frame, zero["h"], m["v"], sol.mortar, zero["g"], problem.gauge_point),
-        "gauge": bulk_stress(frame, zero["h"], zero["v"], sol.mortar, m["g"], problem.gauge_point),
+        "horizontal λʰ": bulk_stress(frame, periodic, z_sliding, sol.mortar, z_gauge, point),
+        "mortar λᵛ (eq. 24)": bulk_stress(frame, z_periodic, sliding, sol.mortar, z_gauge, point),
+        "gauge": bulk_stress(frame, z_periodic, z_sliding, sol.mortar, gauge, point),
     }
     if lam_ring is not None:
-        split["ring, wrapped points"] = bulk_stress(frame, zero["h"], zero["v"], sol.mortar, zero["g"],
-                                                    problem.gauge_point, lam_ring, offsets)
+        split["ring, wrapped points"] = bulk_stress(frame, z_periodic, z_sliding, sol.mortar, z_gauge,
+                                                    point, lam_ring, offsets)
     return {k: v.tensor for k, v in split.items()}
 
 

@@ -120,14 +120,16 @@ def test_mortar_rows_are_exact_integrals(problem, shift):
 
 def test_missing_pressure_gauge_is_a_clear_error(problem):
     """Without the pressure gauge the matrix is singular: MUMPS reports it, no NaNs come back."""
-    zero = problem.Gp.duplicate()
-    zero.zeroEntries()
-    zero_t = problem.GpT.duplicate()
-    zero_t.zeroEntries()
-    saved = problem.Gp, problem.GpT
-    problem.Gp, problem.GpT = zero, zero_t
+    blocks = problem.static_blocks
+    keys = [("gauge", "p"), ("p", "gauge")]
+    saved = {k: blocks[k] for k in keys}
+    for k in keys:
+        blocks[k] = saved[k].duplicate()
+        blocks[k].zeroEntries()
+    problem._discard()  # the kept matrix holds the gauge
     try:
         with pytest.raises(SolverError, match="singular|MUMPS"):
             problem.solve(0.37)
     finally:
-        problem.Gp, problem.GpT = saved
+        blocks.update(saved)
+        problem._discard()

@@ -57,7 +57,7 @@ def test_balance_laws_hold_for_particles_across_the_edges(unit16, where, shift):
     stresslet correction for points carried across Γ3 are all consistent.
     """
     s, rings = solve_one(unit16, ELLIPSE, 0.7, CENTRES[where], shift)
-    lam = s.multipliers["c"].reshape(-1, 2)
+    lam = s.multipliers["ring"].reshape(-1, 2)
     scale = UNIT.viscosity * UNIT.shear_rate * ELLIPSE.perimeter
     assert np.all(np.abs(lam.sum(axis=0)) < 1e-9 * scale)
     torque = np.sum(rings.arms[:, 0] * lam[:, 1] - rings.arms[:, 1] * lam[:, 0])

@@ -152,7 +152,7 @@ def test_repulsion_balances_and_keeps_the_energy_identity(centres):
     loads, extra = sim.repulsion.forces(sim.frame, sim.particles.shapes, sim.particles.state.X,
                                         sim.particles.state.theta, contacts)
     assert np.abs(loads).max() > 1e-3
-    lam = sol.fine.multipliers["c"].reshape(-1, 2)
+    lam = sol.fine.multipliers["ring"].reshape(-1, 2)
     rings = sol_rings = sim.particles.rings(sim.frame, sim.frame.shift(t))
     for p in range(2):
         sel = sol_rings.particle == p
