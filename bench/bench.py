@@ -36,12 +36,13 @@ from petsc4py import PETSc  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from bpf.case import validate  # noqa: E402
-from bpf.frame import Frame  # noqa: E402
-from bpf.particles import Ellipse  # noqa: E402
-from bpf.placement import random_configuration  # noqa: E402
-from bpf.simulation import Simulation  # noqa: E402
-from bpf.system import MumpsOptions, MumpsSolver  # noqa: E402
+from bpf.app.case import validate  # noqa: E402
+from bpf.core.frame import Frame  # noqa: E402
+from bpf.particles.shapes import Ellipse  # noqa: E402
+from bpf.particles.placement import random_configuration  # noqa: E402
+from bpf.app.simulation import Simulation  # noqa: E402
+from bpf.core.problem import Assembled  # noqa: E402
+from bpf.core.system import MumpsOptions, MumpsSolver, field_rhs  # noqa: E402
 
 COMM = MPI.COMM_WORLD
 
@@ -87,6 +88,25 @@ def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, options: MumpsOptions) -> float:
     return elapsed
 
 
+#: the last assembled system of each solve, kept by the hook below (the bench re-solves it fresh)
+KEPT: dict[str, tuple[PETSc.Mat, PETSc.Vec]] = {}
+_solve = Assembled.solve
+
+
+def _keeping_solve(self: Assembled, rhs: dict, timings: dict):
+    """Assembled.solve that first keeps a copy of the system it solves (the fine mesh's is the
+    first solve of a step; the coarse mesh's, if any, comes after it)."""
+    x, b = field_rhs(self.A, self.is_rows, self.fields, rhs)
+    if "fine" not in KEPT:
+        KEPT["fine"] = (self.A.copy(), b.copy())
+    x.destroy()
+    b.destroy()
+    return _solve(self, rhs, timings)
+
+
+Assembled.solve = _keeping_solve
+
+
 def peak_mb() -> float:
     return COMM.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM)
 
@@ -112,7 +132,6 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
             c[section].update(values)
     sim = Simulation(c, COMM)
     problem = sim.problem
-    problem.keep_matrix = True
     state, frame = sim.particles.state, sim.frame
     rows = []
     for k in range(steps + 1):  # step 0 is a warm-up (JIT, first analysis)
@@ -129,9 +148,11 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         tm = dict(problem.last_timings)
         # the two-grid solve, on the steps that ran it (its timings stay from the last one otherwise)
         coarse = sim.coarse.last_timings["total"] if sim.coarse is not None and estimated else 0.0
-        bare = bare_mumps(problem.last_matrix, problem.last_rhs, problem.mumps)
-        problem.last_matrix.destroy()
-        problem.last_rhs.destroy()
+        matrix, rhs = KEPT.pop("fine")
+        KEPT.clear()
+        bare = bare_mumps(matrix, rhs, problem.mumps)
+        matrix.destroy()
+        rhs.destroy()
         if k:
             rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
                          step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"] - coarse, bare,
@@ -185,7 +206,7 @@ def main() -> None:
         soak(args.soak)
         return
     results = []
-    from bpf.blas import describe, dgemm_gflops, loaded_blas
+    from bpf.app.blas import describe, dgemm_gflops, loaded_blas
 
     blas = describe(loaded_blas())
     gflops = dgemm_gflops()

@@ -40,7 +40,7 @@ _one_blas_thread_per_rank()
 from pathlib import Path as _Path  # noqa: E402
 from typing import Any as _Any  # noqa: E402
 
-from .case import CaseError, load as _load, validate as _validate  # noqa: E402
+from bpf.app.case import CaseError, load as _load, validate as _validate  # noqa: E402
 
 
 def load_case(path: str | _Path) -> dict[str, _Any]:
@@ -58,7 +58,7 @@ def run(case: dict[str, _Any] | str | _Path, out: str | _Path, *, force: bool = 
     defaults to COMM_WORLD)."""
     from mpi4py import MPI
 
-    from .simulation import Simulation
+    from bpf.app.simulation import Simulation
 
     out = _Path(out)
     comm = comm or MPI.COMM_WORLD

@@ -1,5 +1,5 @@
 import sys
 
-from .cli import main
+from bpf.app.cli import main
 
 sys.exit(main())

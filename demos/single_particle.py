@@ -19,10 +19,10 @@ import numpy as np
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.batch import demo_parser, run_cases  # noqa: E402
-from bpf.correction import period_error, window_mean  # noqa: E402
-from bpf.particles import jeffery_period  # noqa: E402
-from bpf.plot import save, full_rotation_period, load_run, plot_particles, plot_series  # noqa: E402
+from bpf.app.batch import demo_parser, run_cases  # noqa: E402
+from bpf.particles.correction import period_error, window_mean  # noqa: E402
+from bpf.particles.shapes import jeffery_period  # noqa: E402
+from bpf.app.plot import save, full_rotation_period, load_run, plot_particles, plot_series  # noqa: E402
 
 RADIUS = 0.15  # the disk of the same area
 FIGURE_RATIOS = (1.0, 1.96, 4.0)

@@ -5,7 +5,7 @@ Ten a_s = 4 ellipses (semi-axes 0.2 and 0.05, φ = 31.41 %) and ten disks of the
 (numpy default_rng(20051127); each particle accepted when its gap to all others and to all
 periodic images is at least 0.02).
 
-By default the short-range repulsion of bpf.contact is on (range one element, stiffness 100).
+By default the short-range repulsion of bpf.particles.contact is on (range one element, stiffness 100).
 Without it (``--no-repulsion``) the demo does what the paper did (§3: "the particle overlap could
 be avoided ... by taking a relatively small time-step and a sufficiently refined particle boundary
 discretization"). bpf's default ring has two collocation points per element (collocation.spacing
@@ -27,11 +27,11 @@ import numpy as np
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.batch import demo_parser, run_cases  # noqa: E402
-from bpf.frame import Frame  # noqa: E402
-from bpf.particles import Ellipse, jeffery_theta  # noqa: E402
-from bpf.placement import random_configuration  # noqa: E402
-from bpf.plot import save, draw_configuration, load_run, plot_series, shear_rate_field  # noqa: E402
+from bpf.app.batch import demo_parser, run_cases  # noqa: E402
+from bpf.core.frame import Frame  # noqa: E402
+from bpf.particles.shapes import Ellipse, jeffery_theta  # noqa: E402
+from bpf.particles.placement import random_configuration  # noqa: E402
+from bpf.app.plot import save, draw_configuration, load_run, plot_series, shear_rate_field  # noqa: E402
 
 SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}

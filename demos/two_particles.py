@@ -17,8 +17,8 @@ import numpy as np
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.batch import demo_parser, run_cases  # noqa: E402
-from bpf.plot import save, draw_configuration, load_run, plot_series  # noqa: E402
+from bpf.app.batch import demo_parser, run_cases  # noqa: E402
+from bpf.app.plot import save, draw_configuration, load_run, plot_series  # noqa: E402
 
 P1, P2 = (0.2, 0.56), (0.8, 0.44)
 ELLIPSE, DISK = [0.15, 0.0375], [0.075, 0.075]

@@ -17,7 +17,7 @@
 # This notebook looks at the discrete Stokes problem that `bpf` solves in the sliding
 # bi-periodic frame (Chung, Kang & Hwang 2005, eqs. 15–16):
 #
-# * the UFL forms exactly as `bpf.forms.stokes_forms` builds them;
+# * the UFL forms exactly as `bpf.core.forms.stokes_forms` builds them;
 # * the velocity/pressure pair: continuous biquadratic **Q2** velocity and discontinuous
 #   *linear* **P1-disc** pressure (basix `"DPC"`, 3 dofs per cell), against discontinuous
 #   *bilinear* **Q1-disc** (basix `"DQ"`/`"DG"`, 4 dofs per cell);
@@ -59,15 +59,15 @@ except ImportError:  # opened from notebooks/ without the tree on PYTHONPATH
     sys.path.insert(0, str(Path.cwd().parent))
     import bpf
 
-import bpf.forms
+import bpf.core.forms
 from bpf.fluids import Newtonian
-from bpf.forms import pressure_element, stokes_forms, velocity_element
-from bpf.frame import Frame
-from bpf.manufactured import Manufactured
-from bpf.mesh import create_frame_mesh
-from bpf.particles import Ellipse, collocation_count
-from bpf.problem import FrameProblem
-from bpf.rigid import RingBlocks
+from bpf.core.forms import pressure_element, stokes_forms, velocity_element
+from bpf.core.frame import Frame
+from bpf.verification.manufactured import Manufactured
+from bpf.core.mesh import create_frame_mesh
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.core.problem import FrameProblem
+from bpf.constraints.rigid import RingBlocks
 
 COMM = MPI.COMM_SELF  # the notebook is serial
 T0 = time.perf_counter()
@@ -89,7 +89,7 @@ print("dolfinx", dolfinx.__version__, "| ufl", ufl.__version__, "| basix", basix
 # equation is flipped with respect to eq. 16 so that the saddle-point matrix is symmetric.
 # The fluid law enters only through `Fluid.stress` (`bpf.fluids`): the Newtonian law passed here
 # gives the paper's $2\eta D(\mathbf u)$; a generalized-Newtonian one evaluates $\eta(\dot\gamma)$ at
-# the velocity iterate and adds its Newton linearisation (`bpf.nonlinear`).
+# the velocity iterate and adds its Newton linearisation (`bpf.core.nonlinear`).
 # Here is the source of `stokes_forms`:
 
 # %%
@@ -164,7 +164,7 @@ for n in (4, 8, 16, 32, 64):  # Try: other sizes
 # %% [markdown]
 # ## The saddle-point matrix as a `MatNest`
 #
-# Every constraint is an object with one small interface (`bpf.constraints.Constraint`): the
+# Every constraint is an object with one small interface (`bpf.constraints.base.Constraint`): the
 # fields it adds (its Lagrange multipliers, and for the rings the rigid-body velocities), its
 # blocks at an instant (the sliding shift Δ and the particles' rings), its right-hand side, and
 # whether it is static. `FrameProblem` keeps a list of them: horizontal periodicity by nodal
@@ -195,7 +195,7 @@ for (r, c), M in system.blocks.items():
 
 # %% [markdown]
 # bpf converts the nest to one AIJ matrix before MUMPS factorises it (`Assembled` in
-# bpf/problem.py); we do the same
+# bpf/core/problem.py); we do the same
 # and draw its sparsity, with the field boundaries marked.
 
 # %%
@@ -417,7 +417,7 @@ fig.tight_layout()
 # $\beta_h \sim h$ costs at most one order in the *a priori* pressure bound; for a smooth solution
 # it may cost nothing visible. We solve the frame problem with `bpf`'s manufactured solution
 # (exact velocity and pressure with sliding periodicity at shift $\Delta = 0.413$) with both
-# pressure spaces. `FrameProblem` always uses `bpf.forms.pressure_element`; to try Q1-disc we
+# pressure spaces. `FrameProblem` always uses `bpf.core.forms.pressure_element`; to try Q1-disc we
 # replace that one function **temporarily** (a context manager restores it) — the rest of the
 # solver is unchanged.
 
@@ -427,12 +427,12 @@ from contextlib import contextmanager
 
 @contextmanager
 def pressure_family(family):
-    saved = bpf.forms.pressure_element
-    bpf.forms.pressure_element = lambda m: basix.ufl.element(family, m.basix_cell(), 1)
+    saved = bpf.core.forms.pressure_element
+    bpf.core.forms.pressure_element = lambda m: basix.ufl.element(family, m.basix_cell(), 1)
     try:
         yield
     finally:
-        bpf.forms.pressure_element = saved
+        bpf.core.forms.pressure_element = saved
 
 
 def l2(expr, m):
@@ -451,7 +451,7 @@ for family in ("DPC", "DQ"):
             xs = ufl.SpatialCoordinate(pb.mesh)
             errors[family, n] = (pb.h, pb.num_dofs, pb.Q.dofmap.index_map.size_global,
                                  l2(s.u - mms.velocity(xs), pb.mesh), l2(s.p - mms.pressure(xs), pb.mesh))
-assert bpf.forms.pressure_element is pressure_element  # restored
+assert bpf.core.forms.pressure_element is pressure_element  # restored
 
 print(f"{'pressure':>8} {'mesh':>6} {'dofs':>6} {'p dofs':>6} {'|u-uh|':>10} {'order':>5} {'|p-ph|':>10} {'order':>5}")
 for family in ("DPC", "DQ"):

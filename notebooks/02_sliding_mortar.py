@@ -28,7 +28,7 @@
 #    = \int_0^L \mu^v\cdot\mathbf f\,\mathrm dx \qquad \forall \mu^v . $$
 #
 # The integrand is a polynomial only between consecutive break points of the top facets *and*
-# the shifted bottom facets: `bpf.mortar.SlidingMortar` integrates on this **common refinement**
+# the shifted bottom facets: `bpf.constraints.mortar.SlidingMortar` integrates on this **common refinement**
 # with a 3-point Gauss rule, which is exact (linear × quadratic). Below: the refinement, the
 # constraint rows, and how the discrete jump converges.
 
@@ -50,10 +50,10 @@ try:
 except ImportError:  # opened from notebooks/ without the tree on PYTHONPATH
     sys.path.insert(0, str(Path.cwd().parent))
 
-from bpf.frame import Frame
-from bpf.manufactured import Manufactured
-from bpf.mortar import SlidingMortar
-from bpf.problem import FrameProblem
+from bpf.core.frame import Frame
+from bpf.verification.manufactured import Manufactured
+from bpf.constraints.mortar import SlidingMortar
+from bpf.core.problem import FrameProblem
 
 COMM = MPI.COMM_SELF
 T0 = time.perf_counter()
@@ -167,7 +167,7 @@ print("rhs = weights · f_x  :", np.allclose(mortar.rhs[0::2], mortar.weights * 
 # should go to zero with the discretisation error of the trace. We check it with `bpf`'s
 # manufactured solution (an exact Stokes solution with sliding periodicity at this shift, and
 # the body force that produces it). The traces are evaluated with the Q2 basis rows of
-# `FrameProblem.evaluator` (a `bpf.pointeval.PointEvaluator`), at 5 Gauss points on every
+# `FrameProblem.evaluator` (a `bpf.core.pointeval.PointEvaluator`), at 5 Gauss points on every
 # sub-interval of the common refinement — exact for the squared (quartic) jump.
 
 

@@ -40,11 +40,11 @@ try:
 except ImportError:  # opened from notebooks/ without the tree on PYTHONPATH
     sys.path.insert(0, str(Path.cwd().parent))
 
-from bpf.frame import Frame
-from bpf.particles import Ellipse, arclength_angles, collocation_count, jeffery_omega
-from bpf.problem import FrameProblem
-from bpf.reference import solve_reference
-from bpf.rigid import RingBlocks
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, arclength_angles, collocation_count, jeffery_omega
+from bpf.core.problem import FrameProblem
+from bpf.verification.reference import solve_reference
+from bpf.constraints.rigid import RingBlocks
 
 COMM = MPI.COMM_SELF
 T0 = time.perf_counter()
@@ -57,7 +57,7 @@ T0 = time.perf_counter()
 # major axis. The paper spaces them equally in arclength instead: with the incomplete elliptic
 # integral of the second kind, $s(\theta) = b\,E(\theta, k)$, $k^2 = 1 - a^2/b^2$, solve
 # $s(\theta_k) = kP/M$ for the perimeter $P = 4bE(\pi/2, k)$ (eqs. 21–23) —
-# `bpf.particles.arclength_angles` does it by a safeguarded Newton iteration.
+# `bpf.particles.shapes.arclength_angles` does it by a safeguarded Newton iteration.
 # **Try:** another aspect ratio or number of points.
 
 # %%
@@ -176,13 +176,13 @@ fig.tight_layout()
 # signs: the extra constraints fall on the same few velocity nodes, and their forces are no
 # longer determined by the flow (only their sum and moment are). The integral quantities are
 # much less sensitive; here they are against the body-fitted reference solution of
-# `bpf.reference` (Taylor–Hood on a mesh fitted to the ellipse, coarse: `h_near = 0.01`,
+# `bpf.verification.reference` (Taylor–Hood on a mesh fitted to the ellipse, coarse: `h_near = 0.01`,
 # `h_far = 0.04`):
 
 # %%
 ref = solve_reference(frame.length, frame.height, frame.shear_rate, frame.viscosity,
                       shape.major, shape.minor, tuple(center), THETA, h_far=0.04, h_near=0.01)
-print(f"body-fitted reference (bpf.reference, P2/P1 on a fitted mesh): <sigma_xy> = {ref['sigma_xy']:.5f}, "
+print(f"body-fitted reference (bpf.verification.reference, P2/P1 on a fitted mesh): <sigma_xy> = {ref['sigma_xy']:.5f}, "
       f"omega = {ref['omega']:+.5f}")
 
 sp = np.array(SPACINGS)

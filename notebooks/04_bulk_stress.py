@@ -32,7 +32,7 @@
 #   $\langle\sigma_{xy}\rangle\dot\gamma LH = \int_\Omega 2\eta\,D:D\,\mathrm dA$
 #   (`FrameProblem.dissipation`).
 #
-# and, for the particle contribution, a body-fitted reference solution (`bpf.reference`).
+# and, for the particle contribution, a body-fitted reference solution (`bpf.verification.reference`).
 
 # %%
 # %matplotlib inline
@@ -50,12 +50,12 @@ try:
 except ImportError:  # opened from notebooks/ without the tree on PYTHONPATH
     sys.path.insert(0, str(Path.cwd().parent))
 
-from bpf.frame import Frame
-from bpf.particles import Ellipse, collocation_count
-from bpf.problem import FrameProblem
-from bpf.reference import solve_reference
-from bpf.rigid import RingBlocks
-from bpf.stress import bulk_stress
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.core.problem import FrameProblem
+from bpf.verification.reference import solve_reference
+from bpf.constraints.rigid import RingBlocks
+from bpf.core.stress import bulk_stress
 
 COMM = MPI.COMM_SELF
 T0 = time.perf_counter()
@@ -108,7 +108,7 @@ report("one ellipse at the centre", centred)
 #
 # ### Where each part comes from
 #
-# `bpf.stress.bulk_stress` sums the contributions of each multiplier family; calling it with all
+# `bpf.core.stress.bulk_stress` sums the contributions of each multiplier family; calling it with all
 # but one family set to zero splits $\langle\sigma\rangle$ into its parts:
 
 # %%
@@ -227,7 +227,7 @@ print(f"max |sigma_xy - sigma_yx| = {np.abs(sweep[:, 0] - sweep[:, 1]).max():.1e
 # %% [markdown]
 # ## Against the body-fitted reference
 #
-# `bpf.reference.solve_reference` solves the same instantaneous problem (at $\Delta = 0$, for a
+# `bpf.verification.reference.solve_reference` solves the same instantaneous problem (at $\Delta = 0$, for a
 # particle away from the frame edges) on a gmsh mesh fitted to the ellipse with Taylor–Hood
 # P2/P1, the rigid motion imposed exactly, and the stress from the boundary reactions. It shares
 # no code with the rigid-ring solver. We compare the **particle contribution**

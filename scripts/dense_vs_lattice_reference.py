@@ -1,7 +1,7 @@
 """The rigid-ring schemes against the body-fitted lattice reference in dense random frames.
 
 Ten a_s = 4 ellipses (b = 0.2, a = 0.05, φ = 31.4 %) placed at random with gaps ≥ ``--gap``, several
-across the frame edges, at a sliding shift Δ = 0.37 (bpf/reference_lattice.py at h_near = 0.0025,
+across the frame edges, at a sliding shift Δ = 0.37 (bpf/verification/reference_lattice.py at h_near = 0.0025,
 converged to ~2e-5 in ⟨σ_xy⟩ and ~5e-5 in ω, scripts/lattice_reference_check.py). For nx = 32,
 64, 128 prints the ⟨σ_xy⟩ error, the largest |ω_i error|, the N1 error for the paper's ring
 (plain), bpf's default (the wall-corrected ring with the two-grid error estimate) and the same
@@ -19,9 +19,9 @@ from mpi4py import MPI
 
 import numpy as np
 
-from bpf.case import validate
-from bpf.reference_lattice import random_lattice_configuration, solve_lattice_reference
-from bpf.simulation import Simulation
+from bpf.app.case import validate
+from bpf.verification.reference_lattice import random_lattice_configuration, solve_lattice_reference
+from bpf.app.simulation import Simulation
 
 SHIFT = 0.37
 SCHEMES = {"plain": (False, False, False), "default": (True, True, False), "extrapolated": (True, True, True)}

@@ -4,7 +4,7 @@ One particle per frame (the README's shapes): a disk r = 0.15 and an a_s = 4 ell
 across the flow (Θ = 0, its fastest rotation) and aligned with it (Θ = π/2, the slowest) at shift
 0, and the ellipse across the sliding edge at Δ = 0.3. (At Θ = π/4 the ellipse lies along the
 extension axis, and ω = −γ̇/2 for any objective law up to lattice effects: a degenerate test.) The fluid is the demos' Carreau law (η0 = 1, η∞ = 0, λ = 2, n = 0.5, a = 2; Carreau
-number λγ̇ = 2, matrix viscosity η(γ̇) = 5^(−1/4) = 0.669). The reference (bpf/reference_lattice.py, its own
+number λγ̇ = 2, matrix viscosity η(γ̇) = 5^(−1/4) = 0.669). The reference (bpf/verification/reference_lattice.py, its own
 Newton iteration) runs at h_near = 0.005 and 0.0025; their difference is its precision. bpf runs
 its default scheme (wall-corrected ring, two-grid error estimate) at each nx, and the script
 prints and writes the relative error of ω and of the particle stress σ_xy − η(γ̇)γ̇, the N1
@@ -21,10 +21,10 @@ from pathlib import Path
 
 from mpi4py import MPI
 
-from bpf.case import validate
+from bpf.app.case import validate
 from bpf.fluids import fluid_from_parameters
-from bpf.reference_lattice import solve_lattice_reference
-from bpf.simulation import Simulation
+from bpf.verification.reference_lattice import solve_lattice_reference
+from bpf.app.simulation import Simulation
 
 CARREAU = {"model": "carreau", "zero_shear_viscosity": 1.0, "infinite_shear_viscosity": 0.0,
            "time_constant": 2.0, "power_index": 0.5, "yasuda_exponent": 2.0}

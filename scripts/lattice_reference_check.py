@@ -1,4 +1,4 @@
-"""Checks of the many-particle Lees-Edwards body-fitted reference (bpf/reference_lattice.py).
+"""Checks of the many-particle Lees-Edwards body-fitted reference (bpf/verification/reference_lattice.py).
 
 1. A dense random case: 10 ellipses b = 0.2, a = 0.05 (phi = 31.4 %) in a 1x1 frame, gaps >= 0.02,
    several across the edges, shift 0.37: omega, sigma_xy, N1 at h_near = 0.01, 0.005, 0.0025
@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from bpf.reference_lattice import check_configuration, random_lattice_configuration, solve_lattice_reference
+from bpf.verification.reference_lattice import check_configuration, random_lattice_configuration, solve_lattice_reference
 
 ETA = GDOT = L = H = 1.0
 
@@ -85,10 +85,10 @@ def single_case(hs):
 def ring_case(ref):
     from mpi4py import MPI
 
-    from bpf.frame import Frame
-    from bpf.particles import Ellipse, collocation_count
-    from bpf.problem import FrameProblem
-    from bpf.rigid import RingBlocks
+    from bpf.core.frame import Frame
+    from bpf.particles.shapes import Ellipse, collocation_count
+    from bpf.core.problem import FrameProblem
+    from bpf.constraints.rigid import RingBlocks
 
     frame = Frame(L, H, GDOT, ETA)
     pb = FrameProblem(MPI.COMM_WORLD, frame, 128, 128)

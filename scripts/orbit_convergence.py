@@ -6,7 +6,7 @@
   (body-fitted, independent of the rigid ring): the period, the averages of ⟨σ_xy⟩ and N1 over one
   rotation, ω along the orbit (against the reference at the run's own state (Θ, Δ), so phase
   drift does not count), and each with the run's own error bar (two-grid estimate; the period's
-  is ∫δω/|ω| dt, bpf.correction.period_error).
+  is ∫δω/|ω| dt, bpf.particles.correction.period_error).
 * two — the two-particle demo's Θ2 = π/2 ellipses and the disks, t ∈ [0, 10], nx = 32, 48, 64.
 * ten — the ten-particle demo's ellipses and disks, nx = 48 and 64 to t = 10; the repulsion
   range is held at 1/64 of the frame (not one element) so that both meshes solve the same problem.
@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bpf.batch import run_cases  # noqa: E402
-from bpf.correction import FLOOR, LEGACY_FLOOR, period_error, refloor, window_mean  # noqa: E402
-from bpf.particles import jeffery_period  # noqa: E402
-from bpf.plot import full_rotation_period, load_run  # noqa: E402
-from bpf.reference_orbit import orbit  # noqa: E402
+from bpf.app.batch import run_cases  # noqa: E402
+from bpf.particles.correction import FLOOR, LEGACY_FLOOR, period_error, refloor, window_mean  # noqa: E402
+from bpf.particles.shapes import jeffery_period  # noqa: E402
+from bpf.app.plot import full_rotation_period, load_run  # noqa: E402
+from bpf.verification.reference_orbit import orbit  # noqa: E402
 from orbit_reference import table  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "demos"))

@@ -2,7 +2,7 @@
 
 For each aspect ratio a_s (b·a = 0.15², the demo's φ = 7.07 %, 1×1 frame, γ̇ = η = 1) this
 tabulates ω, ⟨σ_xy⟩, N1 of the body-fitted lattice reference (h_near = 0.0025, h_far = 0.01) on
-an nΘ × nΔ grid of orientations and shifts (`bpf.reference_orbit`), caches the table in
+an nΘ × nΔ grid of orientations and shifts (`bpf.verification.reference_orbit`), caches the table in
 results/orbit_reference/, and integrates the orbit from Θ = 0: the period of a full rotation and
 the averages over it. ``--check`` measures the interpolation error against direct solves.
 
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bpf.particles import jeffery_period  # noqa: E402
-from bpf.reference_orbit import OrbitTable, mirror_defect, orbit, tabulate  # noqa: E402
+from bpf.particles.shapes import jeffery_period  # noqa: E402
+from bpf.verification.reference_orbit import OrbitTable, mirror_defect, orbit, tabulate  # noqa: E402
 
 RADIUS = 0.15
 FOLDER = Path("results/orbit_reference")
@@ -50,8 +50,8 @@ def table(aspect: float, grid: tuple[int, int], progress: bool = True) -> OrbitT
 
 def images(aspects: list[float], grid: tuple[int, int]) -> None:
     """ω(Θ, Δ) of the tables against Jeffery's ω(Θ) (eq. 12), and T from the shift-averaged rate."""
-    from bpf.particles import jeffery_omega
-    from bpf.reference_orbit import Interpolant
+    from bpf.particles.shapes import jeffery_omega
+    from bpf.verification.reference_orbit import Interpolant
 
     shifts = np.linspace(0.0, 1.0, 201)[:-1]
     for aspect in aspects:
@@ -70,8 +70,8 @@ def images(aspects: list[float], grid: tuple[int, int]) -> None:
 
 def check(aspects: list[float], grid: tuple[int, int], n: int) -> None:
     """Interpolation error of the cached tables at n random (Θ, Δ), against direct solves."""
-    from bpf.reference_lattice import solve_lattice_reference
-    from bpf.reference_orbit import Interpolant
+    from bpf.verification.reference_lattice import solve_lattice_reference
+    from bpf.verification.reference_orbit import Interpolant
 
     rng = np.random.default_rng(2026)
     out = Path("results/orbit_reference_check.csv")

@@ -18,7 +18,7 @@ import argparse
 import math
 import time
 
-from bpf.reference import solve_reference
+from bpf.verification.reference import solve_reference
 
 
 def richardson(f):

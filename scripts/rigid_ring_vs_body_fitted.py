@@ -1,4 +1,4 @@
-"""The rigid-ring solution against the independent body-fitted reference (bpf/reference.py).
+"""The rigid-ring solution against the independent body-fitted reference (bpf/verification/reference.py).
 
 One particle at the centre of a 1×1 frame, γ̇ = η = 1, shift 0: (a) a disk r = 0.15, (b) an
 a_s = 4 ellipse (b = 0.3, a = 0.075) at Θ = π/5, (c) a disk r = 0.1 (the Einstein case). For
@@ -17,11 +17,11 @@ from mpi4py import MPI
 
 import numpy as np
 
-from bpf.frame import Frame
-from bpf.particles import Ellipse, collocation_count
-from bpf.problem import FrameProblem
-from bpf.reference import solve_reference
-from bpf.rigid import RingBlocks
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.core.problem import FrameProblem
+from bpf.verification.reference import solve_reference
+from bpf.constraints.rigid import RingBlocks
 
 CASES = {"disk r=0.15": (0.15, 0.15, 0.0), "ellipse a_s=4 theta=pi/5": (0.3, 0.075, np.pi / 5),
          "disk r=0.1": (0.1, 0.1, 0.0)}

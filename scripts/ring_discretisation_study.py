@@ -1,12 +1,12 @@
 """The rigid-ring schemes against the body-fitted reference: errors and error estimates.
 
-One particle in a 1×1 frame, γ̇ = η = 1, shift 0 (the body-fitted reference, bpf/reference.py,
+One particle in a 1×1 frame, γ̇ = η = 1, shift 0 (the body-fitted reference, bpf/verification/reference.py,
 h_near = 0.0025, converged to < 1e-6). Each case is solved at nx = 32, 64, 128 with its centre at
 the frame centre and at two positions off the mesh lines (the particle lattice is only translated,
 so the reference is the same, but the ring crosses its elements elsewhere), by three schemes:
 
   plain         collocation on the boundary (no wall model), one mesh (with --spacing 1: the paper's ring);
-  default       bpf's default: the wall-corrected ring (bpf.correction), with the two-grid error estimate;
+  default       bpf's default: the wall-corrected ring (bpf.particles.correction), with the two-grid error estimate;
   extrapolated  the same with [accuracy] extrapolate = true (2 Q_h − Q_2h);
   with --kappa K ...: the candidates a fixed inset κh of the paper's ring ([collocation] inset = κ,
   wall_correction = false), alone and extrapolated (the table of results/ring_discretisation.md:
@@ -29,9 +29,9 @@ from mpi4py import MPI
 
 import numpy as np
 
-from bpf.case import validate
-from bpf.reference import solve_reference
-from bpf.simulation import Simulation
+from bpf.app.case import validate
+from bpf.verification.reference import solve_reference
+from bpf.app.simulation import Simulation
 
 P = np.pi
 CASES = {

@@ -13,8 +13,8 @@ from mpi4py import MPI
 
 import numpy as np
 
-from bpf.case import validate
-from bpf.simulation import Simulation
+from bpf.app.case import validate
+from bpf.app.simulation import Simulation
 
 STARTS = {"centre": (0.5, 0.5), "right edge": (0.97, 0.5), "top edge": (0.5, 0.97), "corner": (0.97, 0.97)}
 

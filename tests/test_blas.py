@@ -1,6 +1,6 @@
-"""Which BLAS is loaded (bpf.blas): the environment must give an optimised one."""
+"""Which BLAS is loaded (bpf.app.blas): the environment must give an optimised one."""
 
-from bpf.blas import describe, loaded_blas, reference_blas_warning
+from bpf.app.blas import describe, loaded_blas, reference_blas_warning
 
 REFERENCE = "7f0-7f1 r-xp 0 08:01 1 /usr/lib/x86_64-linux-gnu/blas/libblas.so.3.12.0\n"
 OPENBLAS = "7f0-7f1 r-xp 0 08:01 1 /usr/lib/x86_64-linux-gnu/openblas-pthread/libblas.so.3\n"

@@ -1,4 +1,4 @@
-"""The constraint interface (bpf.constraints): every constraint speaks it, the superset pattern
+"""The constraint interface (bpf.constraints.base): every constraint speaks it, the superset pattern
 is built through it, and a constraint written outside bpf joins the system through it."""
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ import pytest
 import scipy.sparse as sp
 
 from conftest import COMM
-from bpf.blocks import row_range
-from bpf.constraints import Instant
-from bpf.frame import Frame
-from bpf.particles import Ellipse, collocation_count
-from bpf.pattern import embed, union_pattern
-from bpf.problem import FrameProblem
-from bpf.rigid import RingBlocks
-from bpf.system import Field
+from bpf.core.blocks import row_range
+from bpf.constraints.base import Instant
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.core.pattern import embed, union_pattern
+from bpf.core.problem import FrameProblem
+from bpf.constraints.rigid import RingBlocks
+from bpf.core.system import Field
 
 FRAME = Frame(1.0, 1.0, 1.0, 1.0)
 

@@ -1,4 +1,4 @@
-"""The wall-corrected ring with two-grid extrapolation (bpf.correction): the wall model against a
+"""The wall-corrected ring with two-grid extrapolation (bpf.particles.correction): the wall model against a
 1D Q2 solve, convergence against the body-fitted reference, error estimates that bracket the true
 error, and the exact identities of the extrapolated step."""
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import COMM
 
-from bpf.case import CaseError, validate
-from bpf.correction import corrected_points, wall_offset
-from bpf.frame import Frame
-from bpf.simulation import Simulation
+from bpf.app.case import CaseError, validate
+from bpf.particles.correction import corrected_points, wall_offset
+from bpf.core.frame import Frame
+from bpf.app.simulation import Simulation
 
 
 def case(particles, nx=32, wall=True, two_grid=True, extrapolate=False, **frame):
@@ -50,7 +50,7 @@ def q2_wall_1d(s: float, elements: int = 8) -> float:
 
 @pytest.mark.parametrize("s", [0.0, 0.1, 0.25, 0.5, 0.7, 0.95])
 def test_wall_model_is_the_1d_q2_solution(s):
-    """Eq. (W) of bpf.correction is exactly what a 1D Q2 Galerkin solve with a point constraint gives."""
+    """Eq. (W) of bpf.particles.correction is exactly what a 1D Q2 Galerkin solve with a point constraint gives."""
     got = q2_wall_1d(s)
     q = s * (1 - s)
     assert got == pytest.approx(q * (1 - 3 * q), abs=1e-12)
@@ -62,7 +62,7 @@ def test_wall_model_is_the_1d_q2_solution(s):
 def test_corrected_points_put_the_effective_wall_on_the_boundary():
     """x' + δ(x̂') n = x for points all around an ellipse across the sliding edge."""
     frame = Frame(1.0, 1.0, 1.0, 1.0)
-    from bpf.particles import Ellipse
+    from bpf.particles.shapes import Ellipse
 
     e = Ellipse(0.3, 0.075)
     r, n = e.boundary_offsets(0.4, 64), e.normals(0.4, 64)
@@ -82,7 +82,7 @@ def test_default_scheme_converges_faster_and_its_error_estimate_brackets_the_err
     """Against the body-fitted reference at nx = 32 and 64, centre off the mesh lines: the
     default scheme's error is a fraction of the paper's ring's; the true error stays within twice
     the estimate (bulk.csv sigma_xy_error, n1_error; particles.csv omega_error)."""
-    from bpf.reference import solve_reference
+    from bpf.verification.reference import solve_reference
 
     ref = solve_reference(1, 1, 1, 1, major, minor, (0.5, 0.5), theta, 0.02, 0.005)
     p = [{"center": [0.5 + 0.37 / 64, 0.5 + 0.21 / 64], "semi_axes": [major, minor], "theta": theta}]
@@ -111,7 +111,7 @@ def test_default_scheme_error_halves_with_h(major, minor, theta, quantity):
     Θ = π/4, 2.17 % → 0.18 % for the flow-aligned ω; the paper's ring: about 2x, first order).
     Not every quantity does so between every pair of meshes: the disk's stress sits at 0.17 % at
     nx = 32 and 64 and 0.09 % at 128, the aligned ω at 0.18 % at 64 and 128."""
-    from bpf.reference import solve_reference
+    from bpf.verification.reference import solve_reference
 
     ref = solve_reference(1, 1, 1, 1, major, minor, (0.5, 0.5), theta, 0.02, 0.005)
     worst = {}
@@ -186,7 +186,7 @@ def test_dense_frame_against_the_lattice_reference():
     ⟨σ_xy⟩, bpf's default within 1.5 % (measured 1.16 %), its ⟨σ_xy⟩ and every ω within twice the
     estimate (scripts/dense_vs_lattice_reference.py gives nx = 32, 64, 128 for two frames; at
     nx = 32, gaps of 0.6 element, the default is 3 % high)."""
-    from bpf.reference_lattice import random_lattice_configuration, solve_lattice_reference
+    from bpf.verification.reference_lattice import random_lattice_configuration, solve_lattice_reference
 
     parts = random_lattice_configuration(1.0, 1.0, 0.37, 10, 0.2, 0.05, 0.02, seed=3)
     ref = solve_lattice_reference(1, 1, 1, 1, 0.37, parts, 0.02, 0.005)
@@ -203,7 +203,7 @@ def test_dense_frame_against_the_lattice_reference():
 def test_fixed_inset_moves_every_point_by_kappa_h():
     """[collocation] inset = κ (the measured κh candidate): each point κh inside along the normal,
     across the sliding edge too; out-of-range values are refused by name."""
-    from bpf.simulation import Particles
+    from bpf.app.simulation import Particles
 
     p = [{"center": [0.3, 0.97], "semi_axes": [0.3, 0.075], "theta": 0.4}]
     base, inset = case(p, 24, wall=False, two_grid=False), case(p, 24, wall=False, two_grid=False)

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from conftest import COMM
 
-import bpf.problem
-import bpf.system
-from bpf.case import ORDERINGS, CaseError, validate
-from bpf.frame import Frame
-from bpf.io import read_series
-from bpf.problem import FrameProblem
-from bpf.simulation import OverlapError, Simulation
-from bpf.system import SolverError
+import bpf.core.problem
+import bpf.core.system
+from bpf.app.case import ORDERINGS, CaseError, validate
+from bpf.core.frame import Frame
+from bpf.app.io import read_series
+from bpf.core.problem import FrameProblem
+from bpf.app.simulation import OverlapError, Simulation
+from bpf.core.system import SolverError
 
 pytestmark = pytest.mark.serial_only
 
@@ -31,7 +31,10 @@ BASE = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 
     ({"particle": [{"center": [0.5], "semi_axes": [0.1, 0.1]}]}, "particle[0].center must be a list of two numbers"),
     ({"particle": [{"center": [0.5, 0.5], "semi_axes": [0.1, 0.2]}]}, "must be [major, minor] with major >= minor"),
     ({"particle": [{"centre": [0.5, 0.5], "semi_axes": [0.1, 0.1]}]}, "unknown key particle[0].centre (did you mean 'center'?)"),
-    ({"output": {"average_window": [3.0, 1.0]}}, "output.average_window must be [t0, t1] with t0 <= t1"),
+    ({"output": {"average_window": [3.0, 1.0]}}, "output.average_window must be two finite times [t0, t1] with t0 <= t1"),
+    ({"output": {"average_window": [0.0, float("nan")]}}, "output.average_window must be two finite times"),
+    ({"particle": [{"center": [0.5, float("nan")], "semi_axes": [0.1, 0.1]}]}, "particle[0].center must be two finite numbers"),
+    ({"particle": [{"center": [0.5, 0.5], "semi_axes": [0.1, 0.1], "theta": float("inf")}]}, "particle[0].theta must be finite"),
 ])
 def test_case_errors_name_the_key(change, message):
     raw = {k: dict(v) for k, v in BASE.items()}
@@ -78,7 +81,7 @@ def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monk
     case = validate(BASE | {"particle": [{"center": [0.5, 0.5], "semi_axes": [0.2, 0.05]}],
                             "accuracy": {"estimate_every": 1}})  # two solves at every step
     sim = Simulation(case, COMM)
-    real = bpf.system.MumpsSolver.solve
+    real = bpf.core.system.MumpsSolver.solve
     calls = {"n": 0}
 
     def failing(*args, **kw):
@@ -87,13 +90,13 @@ def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monk
             raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234")
         return real(*args, **kw)
 
-    monkeypatch.setattr(bpf.system.MumpsSolver, "solve", failing)
+    monkeypatch.setattr(bpf.core.system.MumpsSolver, "solve", failing)
     with pytest.raises(SolverError, match=r"INFOG\(1\) = -9.*\(at step 3, t = 0.15\); the series up to step 2 and a checkpoint at step 3"):
         sim.run(tmp_path, progress=False)
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == [0, 1, 2]
     assert len(read_series(tmp_path / "particles.csv")["step"]) == 3
     assert int(np.load(tmp_path / "checkpoint.npz")["step"]) == 3
-    monkeypatch.setattr(bpf.system.MumpsSolver, "solve", real)
+    monkeypatch.setattr(bpf.core.system.MumpsSolver, "solve", real)
     sim2 = Simulation(case, COMM)
     sim2.run(tmp_path, progress=False, restart=True)  # and the run can be continued
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == list(range(21))
@@ -108,7 +111,7 @@ def test_non_finite_data_is_a_solver_error_not_nans():
 
 def test_an_ordering_mumps_lacks_is_named_with_the_one_it_used(recwarn):
     """MUMPS silently falls back when a requested ordering is not compiled in; bpf says so."""
-    import bpf.system as system
+    import bpf.core.system as system
 
     system._WARNED_ORDERINGS.clear()
     used = {}
@@ -131,7 +134,7 @@ def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
     from a fresh analysis with 4× ICNTL(14); the solve then gives the same answer."""
     frame = Frame(1.0, 1.0, 1.0, 1.0)
     expected = FrameProblem(COMM, frame, 4, 4).solve(0.3).stress.sigma_xy
-    real = bpf.system.MumpsSolver._solve_once
+    real = bpf.core.system.MumpsSolver._solve_once
     relaxations = []
 
     def short_of_memory(self, *args, **kw):
@@ -140,7 +143,7 @@ def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
             raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234", info=-9)
         return real(self, *args, **kw)
 
-    monkeypatch.setattr(bpf.system.MumpsSolver, "_solve_once", short_of_memory)
+    monkeypatch.setattr(bpf.core.system.MumpsSolver, "_solve_once", short_of_memory)
     sol = FrameProblem(COMM, frame, 4, 4).solve(0.3)
     assert relaxations == [50, 200]
     assert sol.stress.sigma_xy == pytest.approx(expected, rel=1e-12)
@@ -150,7 +153,7 @@ def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
         relaxations.append(self.options.memory_relaxation)
         raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234", info=-9)
 
-    monkeypatch.setattr(bpf.system.MumpsSolver, "_solve_once", always_short)
+    monkeypatch.setattr(bpf.core.system.MumpsSolver, "_solve_once", always_short)
     with pytest.raises(SolverError, match=r"INFOG\(1\) = -9"):
         FrameProblem(COMM, frame, 4, 4).solve(0.3)
     assert relaxations == [50, 200, 800]

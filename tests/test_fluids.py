@@ -1,4 +1,4 @@
-"""Generalized-Newtonian fluids (bpf.fluids, bpf.nonlinear): the laws, exact homogeneous shear, the
+"""Generalized-Newtonian fluids (bpf.fluids, bpf.core.nonlinear): the laws, exact homogeneous shear, the
 energy identity and stress symmetry with particles across the sliding edge, a manufactured
 solution with a nonlinear viscosity, Newton against Picard, and the errors."""
 
@@ -12,13 +12,13 @@ import ufl
 from dolfinx import fem, mesh as dmesh
 
 from conftest import COMM, l2_norm
-from bpf.case import CaseError, validate
+from bpf.app.case import CaseError, validate
 from bpf.fluids import CarreauYasuda, Newtonian, PowerLaw, fluid_from_parameters
-from bpf.frame import Frame
-from bpf.manufactured import Manufactured
-from bpf.nonlinear import FluidIteration, FluidIterationError
-from bpf.problem import FrameProblem
-from bpf.simulation import Simulation
+from bpf.core.frame import Frame
+from bpf.verification.manufactured import Manufactured
+from bpf.core.nonlinear import FluidIteration, FluidIterationError
+from bpf.core.problem import FrameProblem
+from bpf.app.simulation import Simulation
 
 CARREAU = {"model": "carreau", "zero_shear_viscosity": 1.0, "infinite_shear_viscosity": 0.05,
            "time_constant": 2.0, "power_index": 0.4, "yasuda_exponent": 1.5}
@@ -200,7 +200,7 @@ def test_bad_fluid_tables_are_named(fluid, frame_viscosity, message):
 def test_power_law_cutoff_defaults_to_the_frame_rate_and_round_trips():
     c = case({"model": "power_law", "consistency": 1.0, "power_index": 0.5}, [])
     assert c["fluid"]["cutoff_shear_rate"] == pytest.approx(1e-3)
-    from bpf.case import dumps
+    from bpf.app.case import dumps
     import tomllib
 
     assert validate(tomllib.loads(dumps(c))) == c
@@ -219,10 +219,10 @@ def test_non_finite_particle_centre_names_the_key():
 
 @pytest.mark.serial_only  # the body-fitted reference is serial
 def test_carreau_ellipse_converges_to_the_body_fitted_reference_within_its_error_bars():
-    """bpf in the Carreau fluid against bpf/reference_lattice.py with the same law (its own Newton
+    """bpf in the Carreau fluid against bpf/verification/reference_lattice.py with the same law (its own Newton
     iteration on a body-fitted mesh): the errors of ω and of the particle stress fall with h and
     stay within twice bpf's two-grid estimate (scripts/fluid_reference_convergence.py: nx ≤ 96)."""
-    from bpf.reference_lattice import solve_lattice_reference
+    from bpf.verification.reference_lattice import solve_lattice_reference
 
     law = {"model": "carreau", "zero_shear_viscosity": 1.0, "time_constant": 2.0, "power_index": 0.5}
     fluid = fluid_from_parameters(validate({"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0},

@@ -7,11 +7,11 @@ import pytest
 import scipy.integrate
 from conftest import COMM, l2_norm
 
-from bpf.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
-from bpf.manufactured import Manufactured
-from bpf.mortar import quadratic_trace
-from bpf.problem import FrameProblem
-from bpf.system import SolverError
+from bpf.core.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
+from bpf.verification.manufactured import Manufactured
+from bpf.constraints.mortar import quadratic_trace
+from bpf.core.problem import FrameProblem
+from bpf.core.system import SolverError
 
 FRAME = Frame(length=2.0, height=1.3, shear_rate=0.7, viscosity=1.9)
 

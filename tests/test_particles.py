@@ -1,4 +1,4 @@
-"""Tests of bpf.particles: ellipse geometry, eq.-(23) collocation, Jeffery orbit, signed gaps."""
+"""Tests of bpf.particles.shapes: ellipse geometry, eq.-(23) collocation, Jeffery orbit, signed gaps."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 from scipy.special import ellipeinc
 
-from bpf.particles import (
+from bpf.particles.shapes import (
     Ellipse,
     arclength_angles,
     collocation_count,

@@ -8,9 +8,9 @@ import pytest
 import scipy.sparse as sp
 from conftest import COMM
 
-from bpf.case import validate
-from bpf.pattern import Transposed, embed, union_pattern, with_data
-from bpf.simulation import Simulation
+from bpf.app.case import validate
+from bpf.core.pattern import Transposed, embed, union_pattern, with_data
+from bpf.app.simulation import Simulation
 
 
 def random_csr(rng, shape, density):
@@ -111,7 +111,7 @@ def test_no_lookahead_still_correct(tmp_path):
 
 
 def test_lookahead_must_be_non_negative():
-    from bpf.case import CaseError
+    from bpf.app.case import CaseError
 
     c = sheared_case(True)
     c["solver"]["lookahead"] = -1

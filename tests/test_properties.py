@@ -10,9 +10,9 @@ from conftest import COMM
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bpf.frame import Frame
-from bpf.particles import arclength_angles
-from bpf.problem import FrameProblem
+from bpf.core.frame import Frame
+from bpf.particles.shapes import arclength_angles
+from bpf.core.problem import FrameProblem
 
 lengths = st.floats(0.2, 5.0)
 coords = st.floats(-20.0, 20.0)
@@ -83,8 +83,8 @@ def test_arclength_collocation_is_equidistant(aspect, count):
 def test_near_contacts_agree_with_all_pairs_and_images(seed, n, shift, reach):
     """The pruned, batched contact search finds the same smallest gap as checking every pair
     against every image one by one, and every pair closer than the reach."""
-    from bpf.contact import image_shifts, near_contacts
-    from bpf.particles import Ellipse, ellipse_gap
+    from bpf.particles.contact import image_shifts, near_contacts
+    from bpf.particles.shapes import Ellipse, ellipse_gap
 
     rng = np.random.default_rng(seed)
     frame = Frame(1.0, 1.0, 1.0, 1.0)

@@ -1,4 +1,4 @@
-"""Physics checks of the body-fitted reference solver bpf.reference (serial; whole file ~10 s).
+"""Physics checks of the body-fitted reference solver bpf.verification.reference (serial; whole file ~10 s).
 
 Each test checks a number that a wrong implementation would get wrong: signs and the jump
 (empty frame), the force/torque balance and the reaction/energy identity, exact symmetries
@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("dolfinx")
 
-from bpf.reference import solve_reference  # noqa: E402
+from bpf.verification.reference import solve_reference  # noqa: E402
 
 # Richardson-extrapolated values from scripts/reference_convergence.py (1x1 frame,
 # gdot = eta = 1, particle at the centre); uncertainties ~1e-7 or better

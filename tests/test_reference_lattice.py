@@ -1,10 +1,10 @@
-"""Checks of the many-particle Lees-Edwards body-fitted reference bpf.reference_lattice (serial).
+"""Checks of the many-particle Lees-Edwards body-fitted reference bpf.verification.reference_lattice (serial).
 
 Every solve is also checked for the identities that hold to rounding: the energy identity
 (sigma_xy from the reactions = dissipation / (gdot L H)), the symmetry sigma_xy = sigma_yx of the
 lever-arm sum, and force/torque-free particles.  The physics tests compare configurations that
 describe the same lattice (translations, shifts mod L, Lees-Edwards images) or are related by a
-symmetry, and the single-particle case against bpf.reference on the identical mesh.
+symmetry, and the single-particle case against bpf.verification.reference on the identical mesh.
 """
 
 import math
@@ -14,8 +14,8 @@ import pytest
 
 pytest.importorskip("dolfinx")
 
-from bpf.reference import solve_reference  # noqa: E402
-from bpf.reference_lattice import check_configuration, solve_lattice_reference  # noqa: E402
+from bpf.verification.reference import solve_reference  # noqa: E402
+from bpf.verification.reference_lattice import check_configuration, solve_lattice_reference  # noqa: E402
 
 pytestmark = pytest.mark.serial_only
 

@@ -1,11 +1,11 @@
-"""The reference orbit (bpf.reference_orbit) and the orbit error bars (bpf.correction)."""
+"""The reference orbit (bpf.verification.reference_orbit) and the orbit error bars (bpf.particles.correction)."""
 
 import numpy as np
 import pytest
 
-from bpf.correction import period_error, window_mean
-from bpf.particles import jeffery_omega, jeffery_period, jeffery_theta
-from bpf.reference_orbit import Interpolant, OrbitTable, mirror_defect, orbit, tabulate
+from bpf.particles.correction import period_error, window_mean
+from bpf.particles.shapes import jeffery_omega, jeffery_period, jeffery_theta
+from bpf.verification.reference_orbit import Interpolant, OrbitTable, mirror_defect, orbit, tabulate
 
 
 def synthetic(fun, n_theta=15, n_shift=9, length=1.0):

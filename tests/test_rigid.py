@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import COMM
 
-from bpf.frame import Frame
-from bpf.particles import Ellipse, collocation_count, jeffery_omega, jeffery_period
-from bpf.problem import FrameProblem
-from bpf.rigid import RingBlocks
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, collocation_count, jeffery_omega, jeffery_period
+from bpf.core.problem import FrameProblem
+from bpf.constraints.rigid import RingBlocks
 
 UNIT = Frame(1.0, 1.0, shear_rate=1.3, viscosity=0.7)
 ELLIPSE = Ellipse(0.3, 0.075)  # a_s = 4, φ = 7.07 %, the paper's single-particle area

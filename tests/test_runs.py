@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bpf.io import read_series
+from bpf.app.io import read_series
 
 pytestmark = pytest.mark.serial_only
 ROOT = Path(__file__).resolve().parent.parent

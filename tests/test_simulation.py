@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from conftest import COMM
 
-from bpf.case import validate
-from bpf.frame import Frame
-from bpf.simulation import OverlapError, Simulation
-from bpf.timeint import Kinematics
+from bpf.app.case import validate
+from bpf.core.frame import Frame
+from bpf.app.simulation import OverlapError, Simulation
+from bpf.particles.timeint import Kinematics
 
 
 def case(particles, nx=12, dt=0.05, t_end=1.0, **frame):
@@ -32,7 +32,7 @@ def run_series(c, tmp_path, name):
 
 def test_kinematics_ab2_is_second_order_on_the_jeffery_orbit():
     """AB2 (Euler first step) on dΘ/dt = −ω_J(Θ): the error at t = 5 falls by 4 per halving."""
-    from bpf.particles import jeffery_omega, jeffery_theta
+    from bpf.particles.shapes import jeffery_omega, jeffery_theta
 
     errors = []
     for dt in (0.1, 0.05, 0.025):

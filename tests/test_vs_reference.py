@@ -1,4 +1,4 @@
-"""The rigid-ring solver against the independent body-fitted reference (bpf/reference.py).
+"""The rigid-ring solver against the independent body-fitted reference (bpf/verification/reference.py).
 
 Full table (nx = 32, 64, 128): scripts/rigid_ring_vs_body_fitted.py. At nx = 64 the particle
 contribution ⟨σ_xy⟩ − ηγ̇ is within 0.83 % (disk r = 0.15) and 1.33 % (a_s = 4 ellipse at Θ = π/5)
@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from conftest import COMM
 
-from bpf.frame import Frame
-from bpf.particles import Ellipse, collocation_count
-from bpf.problem import FrameProblem
-from bpf.reference import solve_reference
-from bpf.rigid import RingBlocks
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.core.problem import FrameProblem
+from bpf.verification.reference import solve_reference
+from bpf.constraints.rigid import RingBlocks
 
 pytestmark = pytest.mark.serial_only
 FRAME = Frame(1.0, 1.0, 1.0, 1.0)

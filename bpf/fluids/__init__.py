@@ -1,6 +1,6 @@
 """Fluid laws as variational-form modules: one module per constitutive law behind bpf.fluids.base.Fluid.
 
-``[fluid] model`` picks the law; ``FLUID_SCHEMA`` lists each law's keys (bpf.case validates them)
+``[fluid] model`` picks the law; ``FLUID_SCHEMA`` lists each law's keys (bpf.app.case validates them)
 and ``fluid_from_case`` builds it from a validated case.
 """
 

@@ -1,7 +1,7 @@
 """Shear-thinning generalized-Newtonian fluids: Carreau–Yasuda and a regularised power law.
 
 Both are finite and smooth at γ̇ = 0, where the fluid inside a rigid ring is (nearly) at rest, so
-the Picard and Newton iterations of bpf.nonlinear are defined everywhere.
+the Picard and Newton iterations of bpf.core.nonlinear are defined everywhere.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The fluid law enters only through ``Fluid.stress`` (bpf.fluids): for a linear (Newtonian) law the
 velocity block is assembled once; for a generalized-Newtonian law it is a form of the current
-velocity iterate w, with its Newton linearisation (bpf.nonlinear).
+velocity iterate w, with its Newton linearisation (bpf.core.nonlinear).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import ufl
 from dolfinx import fem
 from dolfinx.mesh import Mesh
 
-from .fluids import Fluid, Newtonian
-from .fluids.base import strain_rate
+from bpf.fluids import Fluid, Newtonian
+from bpf.fluids.base import strain_rate
 
 #: quadrature degree of the nonlinear velocity forms (η(γ̇) is not a polynomial; D(u):D(v) of Q2 is
 #: degree 4 per direction, exact with degree 4; 6 integrates a smooth η(γ̇(w)) D:D to about h⁶)

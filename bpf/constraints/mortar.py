@@ -14,10 +14,10 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
-from .blocks import gather_side, row_range
-from .constraints import Instant
-from .frame import Frame
-from .system import Field
+from bpf.core.blocks import gather_side, row_range
+from bpf.constraints.base import Instant
+from bpf.core.frame import Frame
+from bpf.core.system import Field
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(3)
 
@@ -70,7 +70,7 @@ class Mortar:
 
 class SlidingMortar:
     """Builds the mortar block for any shift; the side nodes are gathered once. As a constraint
-    (bpf.constraints): field "sliding" (λᵛ), time-dependent through the shift."""
+    (bpf.constraints.base): field "sliding" (λᵛ), time-dependent through the shift."""
 
     static = False
 

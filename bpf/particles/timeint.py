@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frame import Frame
+from bpf.core.frame import Frame
 
 
 @dataclass

@@ -1,12 +1,12 @@
-"""The one interface of every constraint block of the saddle-point system (bpf.system).
+"""The one interface of every constraint block of the saddle-point system (bpf.core.system).
 
-Horizontal periodicity (bpf.periodic), the sliding mortar (bpf.mortar), the gauges (bpf.gauge)
-and the rigid rings (bpf.rigid) each own some fields — their Lagrange multipliers, and for the
+Horizontal periodicity (bpf.constraints.periodic), the sliding mortar (bpf.constraints.mortar), the gauges (bpf.constraints.gauge)
+and the rigid rings (bpf.constraints.rigid) each own some fields — their Lagrange multipliers, and for the
 rings the rigid-body velocities — and the blocks that couple those fields' rows to the velocity,
 the pressure or to each other, at an ``Instant`` (the sliding shift, the rings, the loads on the
 particles). A static constraint's blocks never change and are assembled once; a time-dependent
 one also gives its blocks at predicted coming instants, whose union is the superset sparsity
-pattern (bpf.pattern). FrameProblem assembles a list of them; the system is symmetric, so each
+pattern (bpf.core.pattern). FrameProblem assembles a list of them; the system is symmetric, so each
 block (r, c) also stands for its transpose (c, r).
 """
 
@@ -18,12 +18,12 @@ from typing import TYPE_CHECKING, Protocol, Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from .system import Field
+from bpf.core.system import Field
 
 if TYPE_CHECKING:
     from mpi4py import MPI
 
-    from .rigid import RingBlocks
+    from bpf.constraints.rigid import RingBlocks
 
 Block = tuple[str, str]  # (row field, column field)
 
@@ -45,7 +45,7 @@ class Constraint(Protocol):
     static: bool
 
     def fields(self, instant: Instant, comm: "MPI.Comm") -> list[Field]:
-        """The fields this constraint adds (rows owned by contiguous ranges, bpf.blocks.row_range)."""
+        """The fields this constraint adds (rows owned by contiguous ranges, bpf.core.blocks.row_range)."""
 
     def blocks(self, instant: Instant) -> dict[Block, sp.csr_matrix]:
         """Its blocks as global CSR matrices, rows in one of its own fields."""

@@ -13,7 +13,7 @@ from mpi4py import MPI
 import numpy as np
 from dolfinx import fem, io
 
-from .fluids.base import shear_rate, strain_rate
+from bpf.fluids.base import shear_rate, strain_rate
 
 
 class CsvSeries:

@@ -14,10 +14,10 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
-from .blocks import row_range
-from .constraints import Instant
-from .pointeval import PointEvaluator
-from .system import Field
+from bpf.core.blocks import row_range
+from bpf.constraints.base import Instant
+from bpf.core.pointeval import PointEvaluator
+from bpf.core.system import Field
 
 
 def gauge_blocks(
@@ -53,7 +53,7 @@ def gauge_blocks(
 
 
 class Gauges:
-    """The constraint (bpf.constraints): field "gauge" (u_x, u_y at ``point``, ∫_{K_c} p), static."""
+    """The constraint (bpf.constraints.base): field "gauge" (u_x, u_y at ``point``, ∫_{K_c} p), static."""
 
     static = True
 

@@ -13,19 +13,19 @@ from mpi4py import MPI
 
 import numpy as np
 
-from .case import ORDERINGS, dumps
-from .fluids import fluid_from_case
-from .frame import Frame
-from .nonlinear import FluidIteration
-from .io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
-from .particles import Ellipse, collocation_count
-from .contact import Repulsion, near_contacts
-from .correction import FLOOR, corrected_points, extrapolate, step_errors
-from .problem import FrameProblem, Solution
-from .rigid import RingBlocks
-from .stress import BulkStress
-from .system import MumpsOptions, SolverError
-from .timeint import Kinematics
+from bpf.app.case import ORDERINGS, dumps
+from bpf.fluids import fluid_from_case
+from bpf.core.frame import Frame
+from bpf.core.nonlinear import FluidIteration
+from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.particles.contact import Repulsion, near_contacts
+from bpf.particles.correction import FLOOR, corrected_points, extrapolate, step_errors
+from bpf.core.problem import FrameProblem, Solution
+from bpf.constraints.rigid import RingBlocks
+from bpf.core.stress import BulkStress
+from bpf.core.system import MumpsOptions, SolverError
+from bpf.particles.timeint import Kinematics
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
                "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error", "fluid_iterations"]
@@ -47,7 +47,7 @@ def frame_from_case(case: dict[str, Any]) -> Frame:
 @dataclass(frozen=True)
 class RingMesh:
     """How particle boundaries are discretised on one mesh: collocation counts and the wall
-    correction (bpf.correction) for elements of size ``cell`` = (hx, hy)."""
+    correction (bpf.particles.correction) for elements of size ``cell`` = (hx, hy)."""
 
     counts: list[int]
     cell: tuple[float, float]
@@ -173,6 +173,50 @@ class Step:
         return self.fine.p
 
 
+@dataclass
+class RunOutputs:
+    """The files a run writes as it goes: bulk.csv, particles.csv and the ParaView fields."""
+
+    bulk: CsvSeries
+    particles: CsvSeries | None
+    fields: FieldWriter | None
+    fields_every: int
+    area: float
+    shear_rate: float
+
+    @classmethod
+    def open(cls, sim: "Simulation", out: Path, resume: int | None) -> "RunOutputs":
+        """Open (or, resuming at step ``resume``, reopen and truncate) the run's files."""
+        comm = sim.comm
+        bulk = CsvSeries(out / "bulk.csv", BULK_HEADER, comm, resume)
+        parts = CsvSeries(out / "particles.csv", PARTICLE_HEADER, comm, resume) if len(sim.particles) else None
+        every = sim.case["output"]["fields_every"]
+        fields = None
+        if every:
+            folder = out / ("fields" if resume is None else f"fields_from_step_{resume}")
+            fields = FieldWriter(folder, sim.problem.V, sim.problem.Q)
+        return cls(bulk, parts, fields, every, sim.frame.area, sim.frame.shear_rate)
+
+    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float) -> None:
+        """The rows of step k (and its fields every ``fields_every`` steps)."""
+        st, diss = sol.stress, sol.dissipation
+        power = st.sigma_xy * self.shear_rate * self.area + sol.contact_power
+        residual = (power - diss) / max(abs(diss), 1e-300)
+        self.bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1], st.sigma_yx,
+                          diss, residual, gap, sol.sigma_xy_error, sol.n1_error, sol.fine.iterations]])
+        if self.particles is not None:
+            rig = sol.rigid
+            self.particles.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0], rig[i, 1],
+                                   rig[i, 2], state.crossings[i], sol.omega_error[i]] for i in range(len(rig))])
+        if self.fields is not None and k % self.fields_every == 0:
+            self.fields.write(t, sol.u, sol.p)
+
+    def close(self) -> None:
+        for f in (self.bulk, self.particles, self.fields):
+            if f is not None:
+                f.close()
+
+
 class Simulation:
     """Everything a run needs, built from a validated case."""
 
@@ -222,24 +266,19 @@ class Simulation:
         return gap
 
     def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra,
-                  stride: int = 1) -> tuple[Solution, float]:
-        """One mesh's solve at time t: the solution and the contact power. ``stride``: the mesh is
+                  stride: int = 1) -> Solution:
+        """One mesh's solve at time t (with the contact power). ``stride``: the mesh is
         solved every stride-th step (the coarse one every ``accuracy.estimate_every``), so its superset
         pattern covers the configurations of those coming steps, not of the next few."""
         shift = self.frame.shift(t)
         rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
         ahead, step = self.case["solver"]["lookahead"], stride * self.dt
-        sol = problem.solve(shift, rings, loads, extra,
-                            lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh))
-        work = 0.0
-        if loads is not None:
-            # power of the contact forces on the particles, less what crosses the frame edges
-            work = float(np.sum(loads * sol.rigid)) - self.frame.shear_rate * extra[1, 0]
-        return sol, work
+        return problem.solve(shift, rings, loads, extra,
+                             lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh))
 
     def solve(self, t: float, estimate: bool = True) -> Step:
         """The step at time t: the fine solve and, with the two-grid error estimate, the coarse
-        one (same particle state and contact loads), combined by bpf.correction. With
+        one (same particle state and contact loads), combined by bpf.particles.correction. With
         ``estimate=False`` the coarse solve is skipped and the last error bars are held (the run
         loop does so between every ``accuracy.estimate_every``-th step)."""
         loads = extra = None
@@ -247,7 +286,8 @@ class Simulation:
             p = self.particles
             loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
                                                  self.contacts(t)[0])
-        fine, work = self._solve_on(self.problem, self.particles.mesh, t, loads, extra)
+        fine = self._solve_on(self.problem, self.particles.mesh, t, loads, extra)
+        work = fine.contact_power
         diss = self.problem.dissipation(fine.u)
         n = len(self.particles)
         if self.coarse is None or n == 0:
@@ -257,13 +297,13 @@ class Simulation:
         if not estimate and self.held_errors is not None and not self.case["accuracy"]["extrapolate"]:
             return Step(fine, fine.stress, fine.rigid, diss, work, *self.held_errors)
         stride = 1 if self.case["accuracy"]["extrapolate"] else self.case["accuracy"]["estimate_every"]
-        coarse, work_c = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride)
+        coarse = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride)
         stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
             rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
             diss_c = self.coarse.dissipation(coarse.u)
-            diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, work_c))
+            diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, coarse.contact_power))
         errors = step_errors(fine, coarse, stress, rigid, self.frame.viscosity, self.frame.shear_rate,
                              self.problem.h, [e.minor for e in self.particles.shapes])
         self.held_errors = errors
@@ -293,19 +333,11 @@ class Simulation:
             out.mkdir(parents=True, exist_ok=True)
             (out / "case.toml").write_text(dumps(self.case))
         comm.barrier()
-        resume = start if restart else None
-        bulk = CsvSeries(out / "bulk.csv", BULK_HEADER, comm, resume)
-        parts = CsvSeries(out / "particles.csv", PARTICLE_HEADER, comm, resume) if len(self.particles) else None
-        every = self.case["output"]["fields_every"]
-        fields = None
-        if every:
-            folder = out / ("fields" if not restart else f"fields_from_step_{start}")
-            fields = FieldWriter(folder, self.problem.V, self.problem.Q)
+        outputs = RunOutputs.open(self, out, start if restart else None)
         bar = Progress(self.steps, comm, self.case["output"]["progress_every"]) if progress else None
         state = self.particles.state
         ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
-        k = start
         k, good = start, (start, state.to_arrays() | self._held_arrays())  # the last state a restart can resume from
         est_every = self.case["accuracy"]["estimate_every"]
         written = start - 1  # the last step whose rows are on disk
@@ -318,24 +350,10 @@ class Simulation:
                     if k % ck_every == 0 or k == start:
                         self._checkpoint(checkpoint, *good)
                     sol = self.solve(t, estimate=k % est_every == 0)
-                    st = sol.stress
-                    diss = sol.dissipation
-                    power = st.sigma_xy * frame.shear_rate * frame.area + sol.contact_power
-                    residual = (power - diss) / max(abs(diss), 1e-300)
-                    gap = self.check_overlap(t)
-                    bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1],
-                                 st.sigma_yx, diss, residual, gap, sol.sigma_xy_error, sol.n1_error,
-                                 sol.fine.iterations]])
-                    if parts is not None:
-                        rig = sol.rigid
-                        parts.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0],
-                                      rig[i, 1], rig[i, 2], state.crossings[i], sol.omega_error[i]]
-                                     for i in range(len(self.particles))])
+                    outputs.write(k, t, sol, state, self.check_overlap(t))
                     written = k
-                    if fields is not None and k % every == 0:
-                        fields.write(t, sol.u, sol.p)
                     if bar:
-                        bar.update(k, t, f"sigma_xy = {st.sigma_xy:.6g}")
+                        bar.update(k, t, f"sigma_xy = {sol.stress.sigma_xy:.6g}")
                     if k == self.steps:
                         break
                     if len(self.particles):
@@ -356,11 +374,7 @@ class Simulation:
                         if written >= 0 else f"no step was written; a checkpoint at step {good[0]} is in {out}")
                 raise type(err)(f"{err} ({where}); {kept}") from err
             finally:
-                bulk.close()
-                if parts is not None:
-                    parts.close()
-                if fields is not None:
-                    fields.close()
+                outputs.close()
         summary = self._summary(out, time.monotonic() - wall, start)
         return summary
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frame import Frame
-from .particles import Ellipse, ellipse_separation, separations
+from bpf.core.frame import Frame
+from bpf.particles.shapes import Ellipse, ellipse_separation, separations
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Body-fitted finite-element reference for many rigid ellipses in a sliding (Lees-Edwards) lattice.
 
-A sibling of ``bpf/reference.py`` without its restrictions (one particle, shift 0, away from the
+A sibling of ``bpf/verification/reference.py`` without its restrictions (one particle, shift 0, away from the
 frame edges): any number of rigid ellipses, anywhere in the plane, at any sliding shift Delta.
 Like reference.py it is an *independent* check on the rigid-ring solver: it shares only
 reference.py's mesh and solver plumbing (P2 mesh arrays, size field, Taylor-Hood matrix, the
@@ -85,7 +85,7 @@ from scipy.spatial import cKDTree
 
 __all__ = ["solve_lattice_reference", "lattice_images", "check_configuration", "random_lattice_configuration"]
 
-from .reference import _PERM_TRI6, TaylorHood, _master_entries, _mesh_p2, _perimeter, _solve_eliminated, solve_nonlinear
+from bpf.verification.reference import _PERM_TRI6, TaylorHood, _master_entries, _mesh_p2, _perimeter, _solve_eliminated, solve_nonlinear
 
 
 # --------------------------------------------------------------------------------------------
@@ -484,8 +484,6 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
       min_gap (smallest gap between bodies), num_images (ellipse images cut out),
       fluid_pieces (gmsh surfaces of the fluid in the frame), shift (the Delta used, in [0, L))
     """
-    import dolfinx.fem as fem
-    import dolfinx.mesh as dmesh
 
     L, H, gdot = float(L), float(H), float(shear_rate)
     eta = viscosity if callable(viscosity) else float(viscosity)
@@ -509,24 +507,8 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
     xv = V.tabulate_dof_coordinates()[:nn, :2]
     xq = Q.tabulate_dof_coordinates()[:nq, :2]
 
-    # ---- node classification ------------------------------------------------------------
-    rigid_img = np.full(nn, -1, dtype=np.int64)
-    if npart:
-        msh.topology.create_connectivity(1, 2)
-        bf = dmesh.exterior_facet_indices(msh.topology)
-        mid = dmesh.compute_midpoints(msh, 1, bf)
-        pdofs = fem.locate_dofs_topological(V, 1, bf[~_on_frame(mid, L, H, tol)])
-        pdofs = pdofs[pdofs < nn]
-        rigid_img[pdofs] = _classify_rigid(xv, pdofs, images)
-    vmaster, vd, vn = np.arange(nn), np.zeros((nn, 2)), np.zeros(nn, dtype=np.int64)
-    fr = np.flatnonzero(_on_frame(xv, L, H, tol) & (rigid_img < 0))
-    vmaster[fr], vd[fr], vn[fr] = _periodic_groups(xv, fr, L, H, delta, tol)
-    if (rigid_img[vmaster[fr]] >= 0).any():
-        raise RuntimeError("a periodic group mixes fluid and particle nodes")
-    qmaster = np.arange(nq)
-    fq = np.flatnonzero(_on_frame(xq, L, H, tol))
-    qmaster[fq] = _periodic_groups(xq, fq, L, H, delta, tol)[0]
-
+    rigid_img, (vmaster, vd, vn, fr), qmaster = _classify_lattice_nodes(msh, V, xv, xq, images, npart, L, H,
+                                                                        delta, tol)
     T, g, pcol, (ri, part, off, arm) = _constraint_matrix(
         xv, xq, rigid_img, vmaster, vn, qmaster, images, centers, npart, gdot, H,
         periodic_pressure)
@@ -577,3 +559,30 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
         "shift": delta,
         "iterations": iterations,
     }
+
+
+def _classify_lattice_nodes(msh, V, xv, xq, images, npart, L, H, delta, tol):
+    """Rigid velocity nodes (the image each belongs to, −1 for fluid), the frame nodes' periodic
+    groups (master, lever d, rows crossed n) and the pressure groups."""
+    import dolfinx.fem as fem
+    import dolfinx.mesh as dmesh
+
+    nn, nq = len(xv), len(xq)
+    rigid_img = np.full(nn, -1, dtype=np.int64)
+    if npart:
+        msh.topology.create_connectivity(1, 2)
+        bf = dmesh.exterior_facet_indices(msh.topology)
+        mid = dmesh.compute_midpoints(msh, 1, bf)
+        pdofs = fem.locate_dofs_topological(V, 1, bf[~_on_frame(mid, L, H, tol)])
+        pdofs = pdofs[pdofs < nn]
+        rigid_img[pdofs] = _classify_rigid(xv, pdofs, images)
+    vmaster, vd, vn = np.arange(nn), np.zeros((nn, 2)), np.zeros(nn, dtype=np.int64)
+    fr = np.flatnonzero(_on_frame(xv, L, H, tol) & (rigid_img < 0))
+    vmaster[fr], vd[fr], vn[fr] = _periodic_groups(xv, fr, L, H, delta, tol)
+    if (rigid_img[vmaster[fr]] >= 0).any():
+        raise RuntimeError("a periodic group mixes fluid and particle nodes")
+    qmaster = np.arange(nq)
+    fq = np.flatnonzero(_on_frame(xq, L, H, tol))
+    qmaster[fq] = _periodic_groups(xq, fq, L, H, delta, tol)[0]
+
+    return rigid_img, (vmaster, vd, vn, fr), qmaster

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .blocks import row_range
-from .constraints import Instant
-from .frame import Frame
-from .pointeval import PointEvaluator
-from .system import Field
+from bpf.core.blocks import row_range
+from bpf.constraints.base import Instant
+from bpf.core.frame import Frame
+from bpf.core.pointeval import PointEvaluator
+from bpf.core.system import Field
 
 
 def both_components(point: np.ndarray, nodes: np.ndarray, values: np.ndarray, n_points: int,
@@ -80,7 +80,7 @@ class RingBlocks:
 
 
 class RigidRings:
-    """The constraint (bpf.constraints): fields "ring" (λᵖ, two per collocation point) and
+    """The constraint (bpf.constraints.base): fields "ring" (λᵖ, two per collocation point) and
     "rigid" (U, V, ω per particle), time-dependent through the rings of the instant.
 
     Blocks: Cᵖ ("ring", "u"), −R ("ring", "rigid"); right-hand side −n_k f on "ring" and the

@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     comm = MPI.COMM_WORLD
     if args.command == "plot":
-        from .plot import standard_figures
+        from bpf.app.plot import standard_figures
 
         if comm.rank == 0:
             try:
@@ -50,10 +50,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args, comm: MPI.Comm) -> int:
-    from .case import CaseError, load
-    from .blas import reference_blas_warning
-    from .simulation import Interrupted, OverlapError, Simulation
-    from .system import SolverError
+    from bpf.app.case import CaseError, load
+    from bpf.app.blas import reference_blas_warning
+    from bpf.app.simulation import Interrupted, OverlapError, Simulation
+    from bpf.core.system import SolverError
 
     def fail(message: str, code: int = 2) -> int:
         if comm.rank == 0:

@@ -3,7 +3,7 @@
 Only the velocity block depends on the velocity, so each iterate is one solve of the whole
 constrained saddle-point system (rings, periodicity, mortar, gauges unchanged) with that block
 re-assembled at the iterate w — its sparsity never changes, so the kept pattern and the
-numeric-only refactorisation of bpf.pattern still apply:
+numeric-only refactorisation of bpf.core.pattern still apply:
 
     Picard:  A(w) u_new + (constraints) = b,
     Newton:  J(w) u_new + (constraints) = b + (J(w) − A(w)) w,     J(w) = d/dw [A(w) w],
@@ -20,8 +20,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .case import FLUID_ITERATIONS as METHODS
-from .system import SolverError
+from bpf.app.case import FLUID_ITERATIONS as METHODS
+from bpf.core.system import SolverError
 
 
 class FluidIterationError(SolverError):

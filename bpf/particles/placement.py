@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .frame import Frame
-from .contact import pair_gap
-from .particles import Ellipse
+from bpf.core.frame import Frame
+from bpf.particles.contact import pair_gap
+from bpf.particles.shapes import Ellipse
 
 
 def random_configuration(frame: Frame, shapes: list[Ellipse], seed: int, min_gap: float,

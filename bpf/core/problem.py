@@ -1,13 +1,13 @@
 """The instantaneous Stokes problem in the sliding bi-periodic frame: build once, solve per shift.
 
-The problem is the Stokes blocks (bpf.forms, with the fluid law) and a list of constraints behind
-one interface (bpf.constraints): horizontal periodicity (field "periodic"), the sliding mortar
+The problem is the Stokes blocks (bpf.core.forms, with the fluid law) and a list of constraints behind
+one interface (bpf.constraints.base): horizontal periodicity (field "periodic"), the sliding mortar
 ("sliding"), the gauges ("gauge") and the rigid rings ("ring", "rigid"). The Stokes blocks and
 the static constraints' are assembled once; the time-dependent constraints' blocks are rebuilt
 per solve and written into a kept matrix whose superset sparsity pattern covers the coming steps
 (each constraint's ``blocks_ahead``), so that MUMPS refactorises numerically until an entry
-leaves the pattern (bpf.pattern). A nonlinear fluid re-assembles the velocity block per iterate
-(bpf.nonlinear) into the same pattern.
+leaves the pattern (bpf.core.pattern). A nonlinear fluid re-assembles the velocity block per iterate
+(bpf.core.nonlinear) into the same pattern.
 """
 
 from __future__ import annotations
@@ -24,21 +24,21 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
-from .blocks import petsc_aij, space_layout, transpose
-from .constraints import Constraint, Instant, layout
-from .fluids import Fluid, Newtonian
-from .forms import StokesForms, stokes_forms
-from .frame import Frame
-from .gauge import Gauges
-from .mesh import create_frame_mesh
-from .mortar import Mortar, SlidingMortar
-from .nonlinear import FluidIteration
-from .periodic import HorizontalPeriodicity
-from .pointeval import PointEvaluator
-from .rigid import RigidRings, RingBlocks
-from .stress import BulkStress, bulk_stress
-from .pattern import RowWriter, Transposed, embed, union_pattern
-from .system import Field, MumpsOptions, MumpsSolver, NestSystem, SolverError, field_rhs, field_solution
+from bpf.core.blocks import petsc_aij, space_layout, transpose
+from bpf.constraints.base import Constraint, Instant, layout
+from bpf.fluids import Fluid, Newtonian
+from bpf.core.forms import StokesForms, stokes_forms
+from bpf.core.frame import Frame
+from bpf.constraints.gauge import Gauges
+from bpf.core.mesh import create_frame_mesh
+from bpf.constraints.mortar import Mortar, SlidingMortar
+from bpf.core.nonlinear import FluidIteration
+from bpf.constraints.periodic import HorizontalPeriodicity
+from bpf.core.pointeval import PointEvaluator
+from bpf.constraints.rigid import RigidRings, RingBlocks
+from bpf.core.stress import BulkStress, bulk_stress
+from bpf.core.pattern import RowWriter, Transposed, embed, union_pattern
+from bpf.core.system import Field, MumpsOptions, MumpsSolver, NestSystem, SolverError, field_rhs, field_solution
 
 
 @dataclass
@@ -53,6 +53,7 @@ class Solution:
     stress: BulkStress
     mortar: Mortar
     iterations: int = 0  # fluid iterations (0: a linear law, one solve)
+    contact_power: float = 0.0  # power of the external loads on the particles, less what crosses Γ3
 
 
 class FrameProblem:
@@ -71,13 +72,12 @@ class FrameProblem:
         iteration: FluidIteration | None = None,
     ):
         """``fluid``: the constitutive law (default: Newtonian with the frame's viscosity);
-        ``iteration``: how a nonlinear law is iterated (bpf.nonlinear)."""
+        ``iteration``: how a nonlinear law is iterated (bpf.core.nonlinear)."""
         self.comm, self.frame = comm, frame
         self.fluid = fluid if fluid is not None else Newtonian(frame.viscosity)
         self.iteration = iteration or FluidIteration()
         self.nx, self.ny = int(nx), int(ny)
         self.mumps = mumps or MumpsOptions()
-        self.keep_matrix = False  # benchmarks: keep a copy of each assembled AIJ and right-hand side
         self.reuse_pattern = reuse_pattern
         self._kept: Assembled | None = None
         self.reanalysed = True  # whether the last solve ran a MUMPS analysis
@@ -125,7 +125,7 @@ class FrameProblem:
             self.add_constraint(c)
 
     def add_constraint(self, constraint: Constraint) -> None:
-        """Add a constraint (bpf.constraints) to the system; a static one's blocks are assembled
+        """Add a constraint (bpf.constraints.base) to the system; a static one's blocks are assembled
         now. Its fields follow those of the constraints already there."""
         self._discard()
         self.constraints.append(constraint)
@@ -153,9 +153,9 @@ class FrameProblem:
         """Solve the instantaneous problem at sliding shift Δ (and with the given rigid rings).
 
         ``loads`` (N, 3): external forces/torques on the particles; ``extra_stress``: their
-        contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.contact). With ``reuse_pattern``,
+        contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.particles.contact). With ``reuse_pattern``,
         ``lookahead()`` gives the (shift, rings) of the coming steps, whose entries the superset
-        pattern built at a re-analysis then covers (bpf.pattern).
+        pattern built at a re-analysis then covers (bpf.core.pattern).
         """
         comm = self.comm
         timings: dict[str, float] = {}
@@ -188,7 +188,11 @@ class FrameProblem:
         PETSc.garbage_cleanup(comm)  # parallel PETSc objects dropped this step (see MumpsSolver.destroy)
         timings["total"] = time.perf_counter() - t0
         self.last_timings = timings
-        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar, iterations)
+        power = 0.0
+        if loads is not None:
+            # power of the contact forces on the particles, less what crosses the frame edges
+            power = float(np.sum(loads * rigid)) - self.frame.shear_rate * (extra_stress[1, 0] if extra_stress is not None else 0.0)
+        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar, iterations, power)
 
     def _system_at(self, instant: Instant) -> tuple[list[Field], dict, dict]:
         """The fields, the time-dependent blocks (global CSR) and the right-hand side at an
@@ -232,7 +236,7 @@ class FrameProblem:
                 kept.update(data, self.A if self.forms.iterate is not None else None)
                 timings["convert"] = time.perf_counter() - t1
                 try:
-                    x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+                    x = kept.solve(rhs, timings)
                 except SolverError:
                     x = None  # a numeric refactorisation failed (e.g. pivoting outgrew the analysis): re-analyse
         if x is None:
@@ -248,7 +252,7 @@ class FrameProblem:
             kept.update(data, self.A if self.forms.iterate is not None else None)
             timings["convert"] = time.perf_counter() - t1
             try:
-                x = kept.solve(rhs, timings, self if self.keep_matrix else None)
+                x = kept.solve(rhs, timings)
             except BaseException:
                 kept.destroy()
                 raise
@@ -260,7 +264,7 @@ class FrameProblem:
 
     def _fluid_iteration(self, fields: list[Field], dynamic: dict, rhs: dict, timings: dict,
                          lookahead) -> tuple[dict[str, np.ndarray], int]:
-        """Picard or Newton iterates of a nonlinear law (bpf.nonlinear), each one linear solve."""
+        """Picard or Newton iterates of a nonlinear law (bpf.core.nonlinear), each one linear solve."""
         forms, it, comm = self.forms, self.iteration, self.comm
         w = forms.iterate
         n = self.layout_u[0]
@@ -342,7 +346,7 @@ class FrameProblem:
     def dissipation(self, u: fem.Function) -> float:
         """∫_Ω σ(u):D(u) dA (the energy identity's right-hand side), with the weak form's quadrature."""
         if not hasattr(self, "_dissipation_form"):
-            from .fluids.base import strain_rate
+            from bpf.fluids.base import strain_rate
 
             self._u_work = fem.Function(self.V)
             D = strain_rate(self._u_work)
@@ -430,11 +434,9 @@ class Assembled:
             wt.write(self.A, d[perm])
         self.A.assemble()
 
-    def solve(self, rhs: dict, timings: dict, keep=None) -> dict[str, np.ndarray]:
+    def solve(self, rhs: dict, timings: dict) -> dict[str, np.ndarray]:
         x, b = field_rhs(self.A, self.is_rows, self.fields, rhs)
         try:
-            if keep is not None:  # benchmarks re-solve the very same assembled system
-                keep.last_matrix, keep.last_rhs = self.A.copy(), b.copy()
             self.solver.solve(b, x, timings)
             return field_solution(x, self.is_rows, self.fields, self.A.getComm().tompi4py())
         finally:

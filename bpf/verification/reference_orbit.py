@@ -5,7 +5,7 @@ simple shear are all symmetric under the point reflection x → −x about the p
 its velocity relative to the shear flow there is zero. Its state is then its orientation Θ and
 the shift Δ(t) = γ̇Ht mod L (eq. 1), and ω, ⟨σ_xy⟩ and N1 are smooth functions of (Θ, Δ),
 periodic with π in Θ and L in Δ. This module tabulates them with the body-fitted lattice reference
-(`bpf.reference_lattice`, independent of the rigid ring) on an odd grid, interpolates them
+(`bpf.verification.reference_lattice`, independent of the rigid ring) on an odd grid, interpolates them
 trigonometrically (spectral accuracy for smooth periodic data), and integrates the orientation
 equation dΘ/dt = −ω(Θ, Δ(t)) (eq. 12) to high accuracy. It gives what the single-particle demo
 reports — the period of a full rotation (Fig. 7, against Jeffery's eq. 26), the averages of
@@ -69,7 +69,7 @@ def tabulate(major: float, minor: float, n_theta: int, n_shift: int, *, length: 
              height: float = 1.0, shear_rate: float = 1.0, viscosity: float = 1.0, h_far: float = 0.01,
              h_near: float = 0.0025, progress: bool = False) -> OrbitTable:
     """Solve the body-fitted reference at every (Θ_j, Δ_k); a disk needs only n_theta = 1. Serial."""
-    from .reference_lattice import solve_lattice_reference
+    from bpf.verification.reference_lattice import solve_lattice_reference
 
     for name, n in (("n_theta", n_theta), ("n_shift", n_shift)):
         if n < 1 or n % 2 == 0:

@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .case import dumps, validate
+from bpf.app.case import dumps, validate
 
 
 def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: int = 1,

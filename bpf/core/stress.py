@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .frame import Frame
-from .mortar import Mortar
+from bpf.core.frame import Frame
+from bpf.constraints.mortar import Mortar
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ def bulk_stress(
     ``ring_offsets`` (M, 2) are the physical minus the wrapped collocation points.
     ``pressure_shift`` is the frame-mean pressure of the solve: the diagonal is reported for the
     zero-mean pressure gauge (N1 and the shear stress do not depend on the gauge). ``extra`` is
-    any further ∫σ dA, e.g. that of contact forces across the frame edges (bpf.contact).
+    any further ∫σ dA, e.g. that of contact forces across the frame edges (bpf.particles.contact).
     """
     L, H = frame.length, frame.height
     S = np.zeros((2, 2))

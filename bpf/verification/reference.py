@@ -387,8 +387,6 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
       fluid_area, phi_mesh   discrete fluid area and 1 - fluid_area/(L H)
       ndofs, ndofs_reduced, ncells, residual (relative, of the reduced system)
     """
-    import dolfinx.fem as fem
-    import dolfinx.mesh as dmesh
 
     L, H, gdot, eta = float(L), float(H), float(shear_rate), float(viscosity)
     major, minor, theta = float(major), float(minor), float(theta)
@@ -419,7 +417,54 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
     nV = 2 * nn
     xv = V.tabulate_dof_coordinates()[:nn, :2]
 
-    # ---- node classification ------------------------------------------------------------
+    sides, corner, c00, rigid = _classify_nodes(msh, V, xv, L, H, has_particle, tol)
+    on_l, on_r, on_b, on_t = sides
+    T, g, col_om = _elimination(xv, nq, sides, corner, c00, rigid, has_particle, gdot, H, (X, Y), tol)
+    nz = T.shape[1]
+
+    # ---- solve --------------------------------------------------------------------------
+    z, xs, res, rnorm = _solve_eliminated(K, T, g)
+
+    rv = res[:nV].reshape(nn, 2)
+    top_all, right_all = on_t, on_r
+    Ftop = rv[top_all].sum(axis=0)
+    Fright = rv[right_all].sum(axis=0)
+    if has_particle:
+        omega = float(z[col_om])
+        dx_, dy_ = xv[rigid, 0] - X, xv[rigid, 1] - Y
+        force = rv[rigid].sum(axis=0)
+        torque = float((dx_ * rv[rigid, 1] - dy_ * rv[rigid, 0]).sum())
+    else:
+        omega, force, torque = float("nan"), np.zeros(2), 0.0
+
+    diss, area = th.dissipation(xs[:nV]), th.area()
+
+    return {
+        "omega": omega,
+        "U": np.zeros(2),
+        "sigma_xy": float(Ftop[0] / L),
+        "sigma_xy_right": float(Fright[1] / H),
+        "sigma_xy_dissipation": float(diss / (gdot * L * H)) if gdot != 0 else 0.0,
+        "dissipation": float(diss),
+        "n1": float(Fright[0] / H - Ftop[1] / L),
+        "force": force,
+        "torque": torque,
+        "fluid_area": float(area),
+        "phi_mesh": float(1.0 - area / (L * H)),
+        "ndofs": int(nV + nq),
+        "ndofs_reduced": int(nz),
+        "ncells": int(len(cells)),
+        "residual": float(rnorm),
+    }
+
+
+def _classify_nodes(msh, V, xv, L, H, has_particle, tol):
+    """Side masks (left, right, bottom, top), the corners, the corner (0, 0) and the rigid
+    (particle-boundary) velocity nodes of the one-particle mesh."""
+    import dolfinx.fem as fem
+    import dolfinx.mesh as dmesh
+
+    nn = len(xv)
     on_l, on_r = np.abs(xv[:, 0]) < tol, np.abs(xv[:, 0] - L) < tol
     on_b, on_t = np.abs(xv[:, 1]) < tol, np.abs(xv[:, 1] - H) < tol
     corner = (on_l | on_r) & (on_b | on_t)
@@ -437,6 +482,16 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
         rigid[pdofs[pdofs < nn]] = True
         assert not (rigid & (on_l | on_r | on_b | on_t)).any()
 
+    return (on_l, on_r, on_b, on_t), corner, c00, rigid
+
+
+def _elimination(xv, nq, sides, corner, c00, rigid, has_particle, gdot, H, center, tol):
+    """x = T z + g: periodic groups (the top row shifted by γ̇H), rigid nodes on the rotation
+    column, the velocity gauge without a particle, one pressure dof fixed. Returns T, g and the
+    rotation column (−1 without a particle)."""
+    on_l, on_r, on_b, on_t = sides
+    X, Y = center
+    nn, nV = len(xv), 2 * len(xv)
     master = np.arange(nn)
     shift = np.zeros((nn, 2))
     left = np.flatnonzero(on_l & ~corner)
@@ -476,38 +531,4 @@ def solve_reference(L, H, shear_rate, viscosity, major, minor, center, theta, h_
                       shape=(nV + nq, nz))
     g = np.zeros(nV + nq)
     g[:nV] = shift.ravel()
-
-    # ---- solve --------------------------------------------------------------------------
-    z, xs, res, rnorm = _solve_eliminated(K, T, g)
-
-    rv = res[:nV].reshape(nn, 2)
-    top_all, right_all = on_t, on_r
-    Ftop = rv[top_all].sum(axis=0)
-    Fright = rv[right_all].sum(axis=0)
-    if has_particle:
-        omega = float(z[col_om])
-        dx_, dy_ = xv[rigid, 0] - X, xv[rigid, 1] - Y
-        force = rv[rigid].sum(axis=0)
-        torque = float((dx_ * rv[rigid, 1] - dy_ * rv[rigid, 0]).sum())
-    else:
-        omega, force, torque = float("nan"), np.zeros(2), 0.0
-
-    diss, area = th.dissipation(xs[:nV]), th.area()
-
-    return {
-        "omega": omega,
-        "U": np.zeros(2),
-        "sigma_xy": float(Ftop[0] / L),
-        "sigma_xy_right": float(Fright[1] / H),
-        "sigma_xy_dissipation": float(diss / (gdot * L * H)) if gdot != 0 else 0.0,
-        "dissipation": float(diss),
-        "n1": float(Fright[0] / H - Ftop[1] / L),
-        "force": force,
-        "torque": torque,
-        "fluid_area": float(area),
-        "phi_mesh": float(1.0 - area / (L * H)),
-        "ndofs": int(nV + nq),
-        "ndofs_reduced": int(nz),
-        "ncells": int(len(cells)),
-        "residual": float(rnorm),
-    }
+    return T, g, col_om

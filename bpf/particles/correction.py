@@ -60,7 +60,7 @@ import numpy as np
 #: true error of the default values stays within twice the estimate in every case of the README's
 #: Accuracy tables (dilute disks and ellipses at nx = 32–128, dense frames at nx = 32–128).
 #: ε_rate was 0.0125 for the ring with one point per element, whose dense-frame ω errors were
-#: 4× larger (LEGACY_FLOOR below; bpf.correction.refloor converts error bars between the two).
+#: 4× larger (LEGACY_FLOOR below; bpf.particles.correction.refloor converts error bars between the two).
 FLOOR = {"stress": 0.005, "omega": 0.002, "omega_rate": 0.003}
 
 
@@ -116,7 +116,7 @@ def estimate(fine, coarse, particle_part, floor: float, absolute=0.0):
 def step_errors(fine, coarse, stress, rigid: np.ndarray, viscosity: float, shear_rate: float, h: float,
                 minor: np.ndarray) -> tuple[float, float, np.ndarray]:
     """Estimated errors of the reported ⟨σ_xy⟩, N1 and ω_i (``stress``, ``rigid``) from the fine
-    and coarse solves (bpf.problem.Solution); ``minor`` are the particles' minor semi-axes."""
+    and coarse solves (bpf.core.problem.Solution); ``minor`` are the particles' minor semi-axes."""
     particle_stress = stress.sigma_xy - viscosity * shear_rate
     sxy = estimate(fine.stress.sigma_xy, coarse.stress.sigma_xy, particle_stress, FLOOR["stress"])
     n1 = estimate(fine.stress.n1, coarse.stress.n1, particle_stress, FLOOR["stress"])

@@ -8,7 +8,7 @@ import gmsh
 from dolfinx.io import gmshio
 from dolfinx.mesh import Mesh, MeshTags
 
-from .frame import BOTTOM, LEFT, RIGHT, TOP, Frame
+from bpf.core.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
 
 
 def create_frame_mesh(

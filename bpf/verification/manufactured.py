@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import ufl
 
-from .fluids import Fluid, Newtonian
-from .fluids.base import strain_rate
-from .frame import Frame
+from bpf.fluids import Fluid, Newtonian
+from bpf.fluids.base import strain_rate
+from bpf.core.frame import Frame
 
 
 def reciprocal(frame: Frame, shift: float, m: int, n: int) -> tuple[float, float]:

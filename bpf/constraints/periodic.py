@@ -6,10 +6,10 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
-from .blocks import gather_side, row_range
-from .constraints import Instant
-from .frame import Frame
-from .system import Field
+from bpf.core.blocks import gather_side, row_range
+from bpf.constraints.base import Instant
+from bpf.core.frame import Frame
+from bpf.core.system import Field
 
 
 def horizontal_periodicity(V: fem.FunctionSpace, frame: Frame, h: float) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -36,7 +36,7 @@ def horizontal_periodicity(V: fem.FunctionSpace, frame: Frame, h: float) -> tupl
 
 
 class HorizontalPeriodicity:
-    """The constraint (bpf.constraints): field "periodic" (λʰ, two per node of Γ4), static."""
+    """The constraint (bpf.constraints.base): field "periodic" (λʰ, two per node of Γ4), static."""
 
     static = True
 

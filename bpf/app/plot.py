@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse as EllipsePatch  # noqa: E402
 
-from .case import validate  # noqa: E402
-from .io import read_series  # noqa: E402
-from .particles import jeffery_theta  # noqa: E402
+from bpf.app.case import validate  # noqa: E402
+from bpf.app.io import read_series  # noqa: E402
+from bpf.particles.shapes import jeffery_theta  # noqa: E402
 
 
 @dataclass
@@ -34,7 +34,7 @@ class Run:
 
     @property
     def frame(self):
-        from .simulation import frame_from_case
+        from bpf.app.simulation import frame_from_case
 
         return frame_from_case(self.case)
 
@@ -178,9 +178,9 @@ def shear_rate_field(run: Run, step: int, resolution: int = 200):
 
     from dolfinx import fem
 
-    from .fluids.base import shear_rate, strain_rate
-    from .simulation import Particles
-    from .problem import FrameProblem
+    from bpf.fluids.base import shear_rate, strain_rate
+    from bpf.app.simulation import Particles
+    from bpf.core.problem import FrameProblem
 
     frame = run.frame
     case = run.case

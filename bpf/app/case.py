@@ -14,9 +14,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from .fluids import FLUID_SCHEMA
+from bpf.fluids import FLUID_SCHEMA
 
-#: the fluid iterations of a nonlinear law (bpf.nonlinear)
+#: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
 
 
@@ -48,13 +48,13 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
         "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),
         "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),
-        "fluid_iteration": (str, "newton", "iteration of a nonlinear [fluid] law: newton or picard (bpf.nonlinear)"),
+        "fluid_iteration": (str, "newton", "iteration of a nonlinear [fluid] law: newton or picard (bpf.core.nonlinear)"),
         "fluid_tolerance": (float, 1e-9, "the fluid iteration stops when max|Δu| <= this × max(|γ̇|H, max|u|)"),
         "fluid_max_iterations": (int, 50, "fluid iterations per solve before the run stops with an error"),
     },
     "collocation": {
         "spacing": (float, 0.5, "collocation point spacing along particle boundaries, in element sizes (0.5: two points per element, the wall model's continuous-wall limit)"),
-        "wall_correction": (bool, True, "move collocation points inward by the Q2 wall model (bpf.correction)"),
+        "wall_correction": (bool, True, "move collocation points inward by the Q2 wall model (bpf.particles.correction)"),
         "inset": (float, 0.0, "a further fixed inward offset of the collocation points, in element sizes (the "
                               "κh candidate of results/ring_discretisation.md; 0: none)"),
     },
@@ -168,6 +168,18 @@ def _fluid(given: Any, frame: dict[str, Any], errors: list[str]) -> dict[str, An
 def validate(raw: dict[str, Any]) -> dict[str, Any]:
     """Check a parsed case and fill defaults; raises CaseError listing every problem."""
     errors: list[str] = []
+    case = _sections(raw, errors)
+    _ranges(case, errors)
+    case["fluid"] = _fluid(raw.get("fluid"), case["frame"], errors)
+    _solver(case, errors)
+    case["particle"] = _particles(raw.get("particle", []), errors)
+    if errors:
+        raise CaseError("invalid case:\n  - " + "\n  - ".join(errors))
+    return case
+
+
+def _sections(raw: dict[str, Any], errors: list[str]) -> dict[str, Any]:
+    """The SCHEMA sections: known keys, types, defaults filled."""
     case: dict[str, Any] = {}
     allowed = set(SCHEMA) | {"particle", "fluid"}
     for section in raw:
@@ -194,6 +206,12 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
             else:
                 out[key] = copy.deepcopy(default)
         case[section] = out
+
+    return case
+
+
+def _ranges(case: dict[str, Any], errors: list[str]) -> None:
+    """The values' ranges and the constraints between keys."""
 
     def positive(section: str, key: str) -> None:
         v = case[section].get(key)
@@ -233,9 +251,9 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
         errors.append("output.checkpoint_every must be >= 1")
     window = case["output"].get("average_window")
     if isinstance(window, list) and window:
-        if len(window) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in window) \
-                or window[0] > window[1]:
-            errors.append(f"output.average_window must be [t0, t1] with t0 <= t1, got {window!r}")
+        if len(window) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                       for v in window) or window[0] > window[1]:
+            errors.append(f"output.average_window must be two finite times [t0, t1] with t0 <= t1, got {window!r}")
         else:
             case["output"]["average_window"] = [float(v) for v in window]
     ordering = case["solver"].get("ordering")
@@ -243,7 +261,10 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
         errors.append(f"solver.ordering must be one of {', '.join(ORDERINGS)}, got {ordering!r}"
                       + _suggest(ordering, ORDERINGS))
 
-    case["fluid"] = _fluid(raw.get("fluid"), case["frame"], errors)
+
+
+def _solver(case: dict[str, Any], errors: list[str]) -> None:
+    """The fluid iteration's settings."""
     if isinstance(case["solver"].get("fluid_iteration"), str) and case["solver"]["fluid_iteration"] not in FLUID_ITERATIONS:
         errors.append(f"solver.fluid_iteration must be one of {', '.join(FLUID_ITERATIONS)}, got "
                       f"{case['solver']['fluid_iteration']!r}" + _suggest(case["solver"]["fluid_iteration"], FLUID_ITERATIONS))
@@ -254,11 +275,14 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
     if isinstance(its, int) and not isinstance(its, bool) and its < 1:
         errors.append(f"solver.fluid_max_iterations must be >= 1, got {its}")
 
-    particles = raw.get("particle", [])
+
+
+def _particles(particles: Any, errors: list[str]) -> list[dict[str, Any]]:
+    """The [[particle]] tables: keys, finite vectors, [major, minor] semi-axes."""
     if not isinstance(particles, list):
         errors.append("particles are given as [[particle]] tables")
         particles = []
-    case["particle"] = []
+    out_particles: list[dict[str, Any]] = []
     for i, given in enumerate(particles):
         where = f"particle[{i}]"
         out = {}
@@ -282,10 +306,8 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
                 errors.append(f"{where}.semi_axes must be positive, got {axes}")
             elif axes[1] > axes[0]:
                 errors.append(f"{where}.semi_axes must be [major, minor] with major >= minor, got {axes}")
-        case["particle"].append(out)
-    if errors:
-        raise CaseError("invalid case:\n  - " + "\n  - ".join(errors))
-    return case
+        out_particles.append(out)
+    return out_particles
 
 
 def load(path: str | Path) -> dict[str, Any]:
