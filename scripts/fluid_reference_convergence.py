@@ -15,12 +15,12 @@ Writes results/fluid_reference_convergence.csv.
 """
 
 import argparse
-import csv
 import math
 from pathlib import Path
 
 from mpi4py import MPI
 
+from bpf.app.io import write_rows
 from bpf.app.case import validate
 from bpf.fluids import fluid_from_parameters
 from bpf.verification.reference_lattice import solve_lattice_reference
@@ -79,11 +79,7 @@ def main() -> None:
                   f"particle stress {row['particle_stress_rel_error']:+.3%} (err/est {row['stress_err_over_estimate']:.2f}), "
                   f"N1 {row['n1_abs_error']:+.1e} (err/est {row['n1_err_over_estimate']:.2f}), "
                   f"{s.fine.iterations} Newton iterations", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(args.out, rows)
     print(f"wrote {args.out}")
 
 

@@ -10,13 +10,13 @@ Run: docker/run python3 scripts/rigid_ring_vs_body_fitted.py [--spacing 1] [--ou
 """
 
 import argparse
-import csv
 from pathlib import Path
 
 from mpi4py import MPI
 
 import numpy as np
 
+from bpf.app.io import write_rows
 from bpf.core.frame import Frame
 from bpf.particles.shapes import Ellipse, collocation_count
 from bpf.core.problem import FrameProblem
@@ -54,11 +54,7 @@ def main() -> None:
                   f"{row['particle_stress_rel_err']:9.2%} {n1:10.6f} {row['n1_err']:9.1e}", flush=True)
     for name, ref in refs.items():
         print(f"reference {name}: omega = {ref['omega']:.8f}, sigma_xy = {ref['sigma_xy']:.8f}, n1 = {ref['n1']:.8f}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(args.out, rows)
     print(f"written {args.out}")
 
 

@@ -29,6 +29,7 @@ from mpi4py import MPI
 
 import numpy as np
 
+from bpf.app.io import write_rows
 from bpf.app.case import validate
 from bpf.verification.reference import solve_reference
 from bpf.app.simulation import Simulation
@@ -114,11 +115,7 @@ def main() -> None:
                         rows.append(row)
                         print(f"{name:>18} {where:>19} {n:4d} {scheme:>8}: ω {row['omega'] / row['omega_ref'] - 1:+8.3%} "
                               f"σp {row['ps'] / row['ps_ref'] - 1:+8.3%} N1 {row['n1'] - row['n1_ref']:+.1e}", flush=True)
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        with open(args.out, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_rows(args.out, rows)
     summarise(args.out)
 
 

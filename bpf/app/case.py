@@ -89,6 +89,12 @@ def _suggest(key: str, options) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def _unknown_keys(where: str, given: dict, allowed, errors: list[str]) -> None:
+    for key in given:
+        if key not in allowed:
+            errors.append(f"unknown key {where}.{key}{_suggest(key, allowed)}; allowed: " + ", ".join(allowed))
+
+
 def _check_value(where: str, value: Any, kind, errors: list[str]) -> Any:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -192,10 +198,7 @@ def _sections(raw: dict[str, Any], errors: list[str]) -> dict[str, Any]:
             errors.append(f"[{section}] must be a table")
             given = {}
         out = {}
-        for key in given:
-            if key not in keys:
-                errors.append(f"unknown key {section}.{key}{_suggest(key, keys)}; allowed: "
-                              + ", ".join(keys))
+        _unknown_keys(section, given, keys, errors)
         for key, (kind, default, _) in keys.items():
             if key in given:
                 out[key] = _check_value(f"{section}.{key}", given[key], kind, errors)
@@ -286,10 +289,7 @@ def _particles(particles: Any, errors: list[str]) -> list[dict[str, Any]]:
     for i, given in enumerate(particles):
         where = f"particle[{i}]"
         out = {}
-        for key in given:
-            if key not in PARTICLE_SCHEMA:
-                errors.append(f"unknown key {where}.{key}{_suggest(key, PARTICLE_SCHEMA)}; allowed: "
-                              + ", ".join(PARTICLE_SCHEMA))
+        _unknown_keys(where, given, PARTICLE_SCHEMA, errors)
         for key, (kind, default, desc) in PARTICLE_SCHEMA.items():
             if key not in given:
                 if default is REQUIRED:

@@ -51,6 +51,19 @@ def truncated_rows(path: Path, before_step: int) -> list[list[str]]:
     return [r for r in rows if r and int(r[0]) < before_step]
 
 
+def write_rows(path: Path, rows: list[dict]) -> Path:
+    """Write a list of dicts (one per row, the same keys) as a CSV with a header (study scripts)."""
+    import csv
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
 def read_series(path: Path) -> dict[str, np.ndarray]:
     """A series CSV as columns of floats."""
     with open(path, newline="") as f:
