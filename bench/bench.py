@@ -5,7 +5,10 @@ For each configuration the script builds a Simulation, runs a few warm-up steps,
 to AIJ, MUMPS analysis, factorisation and solve (PETSc log events), and the rest of the step
 (post-processing, contacts, kinematics: the Python overhead). In the same run it re-solves the
 very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation + solve) and
-reports the ratio full step / bare MUMPS. With the two-grid error estimate ([accuracy] two_grid,
+reports the ratio full step / bare MUMPS. As the limit reference it also factorises, fresh and with the
+same settings, the plain periodic Stokes matrix of the same mesh (bench/plain_periodic.py;
+serial) and reports step / plain, and the numeric factorisation's GFlop/s (MUMPS RINFOG(3))
+against a dgemm measured in the same run. With the two-grid error estimate ([accuracy] two_grid,
 the default) a step includes the half-resolution solve, timed separately (coarse_solve_s);
 ``--two-grid both`` runs each configuration without and with it. Peak memory is the maximum
 resident set size.
@@ -17,6 +20,7 @@ configuration without and with it and prints the speed-up and the extra fill (fa
 Output: a table on stdout and a CSV (default bench/results.csv) to compare runs.
 
 Run:  docker/run python3 bench/bench.py [--steps 20] [--only ten64] [--reuse both] [--two-grid both] [--csv FILE]
+      docker/run python3 bench/bench.py --only ten64 --factorisation lu   (LU instead of LDLᵀ; --icntl I=V, --cntl I=V)
       docker/run mpirun -n 2 python3 bench/bench.py --only ten128
       docker/run python3 bench/bench.py --soak 500      (memory over 500 steps)
 """
@@ -28,6 +32,7 @@ import csv
 import platform
 import resource
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import bpf  # noqa: E402,F401  (first: under mpirun it sets one BLAS thread per rank before the BLAS loads)
@@ -41,7 +46,9 @@ from bpf.core.frame import Frame  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
 from bpf.particles.placement import random_configuration  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402
+from bpf.app.case import ORDERINGS  # noqa: E402
 from bpf.core.problem import Assembled  # noqa: E402
+from plain_periodic import plain_periodic_factorisation  # noqa: E402  (bench/, the script's folder)
 from bpf.core.system import MumpsOptions, MumpsSolver, field_rhs  # noqa: E402
 
 COMM = MPI.COMM_WORLD
@@ -64,6 +71,8 @@ def configurations() -> dict[str, callable]:
 
 
 SOLVER = {"ordering": "auto", "blr_tolerance": 0.0}
+#: MUMPS settings beyond the case file's (--factorisation, --icntl, --cntl)
+EXPERT = {"symmetric": False, "icntl": (), "cntl": ()}
 
 
 def case(nx: int, parts: list[dict], dt: float = 0.005, size: float = 1.0) -> dict:
@@ -131,6 +140,9 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         for section, values in PAPER_RING.items():
             c[section].update(values)
     sim = Simulation(c, COMM)
+    for pb in (sim.problem, sim.coarse):
+        if pb is not None:
+            pb.mumps = replace(pb.mumps, symmetric=EXPERT["symmetric"], icntl=EXPERT["icntl"], cntl=EXPERT["cntl"])
     problem = sim.problem
     state, frame = sim.particles.state, sim.frame
     rows = []
@@ -156,7 +168,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         if k:
             rows.append([step, tm["blocks"], tm["convert"], tm["analysis"], tm["factorisation"], tm["solve"],
                          step - tm["blocks"] - tm["convert"] - tm["setup"] - tm["solve"] - coarse, bare,
-                         float(problem.reanalysed), tm["factor_entries"], coarse])
+                         float(problem.reanalysed), tm["factor_entries"], coarse, tm["factor_flops"]])
             last = (sol.stress.sigma_xy, float(sol.rigid[0, 2]) if len(sol.rigid) else 0.0)
     rows = np.array(rows)
     r = rows.mean(axis=0)  # means: a re-analysis every few steps is part of the cost of a step
@@ -167,6 +179,7 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
             "analysis_s": r[3], "factorisation_s": r[4], "solve_s": r[5], "python_overhead_s": r[6],
             "bare_mumps_s": r[7], "step_over_bare": r[0] / r[7], "reanalysed_fraction": r[8],
             "factor_entries": int(r[9]), "coarse_solve_s": r[10], "peak_memory_mb": peak_mb(),
+            "factor_gflops": r[11] / r[4] / 1e9 if r[4] > 0 else float("nan"),
             "sigma_xy_last": last[0], "omega0_last": last[1]}
 
 
@@ -194,6 +207,10 @@ def main() -> None:
     ap.add_argument("--soak", type=int, default=0, help="run N steps and report memory instead")
     ap.add_argument("--ordering", default="auto", help="MUMPS ordering (as [solver] ordering)")
     ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
+    ap.add_argument("--factorisation", choices=("ldlt", "lu"), default="lu",
+                    help="MUMPS LU (the default) or LDLᵀ ([solver] symmetric = true, one process only)")
+    ap.add_argument("--icntl", nargs="*", default=[], metavar="I=V", help="MUMPS ICNTL(I) = V overrides")
+    ap.add_argument("--cntl", nargs="*", default=[], metavar="I=V", help="MUMPS CNTL(I) = V overrides")
     ap.add_argument("--reuse", choices=("on", "off", "both"), default="on",
                     help="superset sparsity pattern (numeric-only refactorisation): on, off, or both in one run")
     ap.add_argument("--two-grid", choices=("on", "off", "both"), default="on",
@@ -213,23 +230,36 @@ def main() -> None:
     if COMM.rank == 0:
         print(f"BLAS: {blas} ({', '.join(loaded_blas())}); dgemm n=1000: {gflops:.1f} GFlop/s", flush=True)
     SOLVER.update(ordering=args.ordering, blr_tolerance=args.blr)
+    EXPERT.update(symmetric=args.factorisation == "ldlt", icntl=tuple(tuple(int(v) for v in a.split("=")) for a in args.icntl),
+                  cntl=tuple((int(a.split("=")[0]), float(a.split("=")[1])) for a in args.cntl))
     for name, make in configurations().items():
         if (args.only and name not in args.only) or (not args.only and name == "hundred192"):
             continue
         nx, parts, size = make()
         choices = {"on": (True,), "off": (False,), "both": (False, True)}
         schemes = ("paper", "default") if args.scheme == "both" else (args.scheme,)
+        # the limit reference: a fresh factorisation of the plain periodic Stokes matrix of this mesh
+        plain = {"plain_periodic_s": float("nan"), "plain_periodic_unknowns": 0, "plain_periodic_factor_entries": 0}
+        if COMM.size == 1:
+            frame = Frame(size, size, 1.0, 1.0)
+            opts = MumpsOptions(ordering=ORDERINGS[args.ordering], blr_tolerance=args.blr, **EXPERT)
+            plain.update(plain_periodic_factorisation(frame, nx, nx, opts))
+            plain.pop("plain_periodic_residual")
         for scheme, reuse, two_grid in [(s, r, g) for s in schemes for g in choices[args.two_grid] for r in choices[args.reuse]]:
             results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid, scheme))
-            results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops)
+            results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops,
+                               symmetric=EXPERT["symmetric"], icntl=" ".join(args.icntl), cntl=" ".join(args.cntl))
+            results[-1].update(plain, step_over_plain=results[-1]["step_s"] / plain["plain_periodic_s"])
             if COMM.rank == 0:
                 r = results[-1]
                 print(f"{r['case']:>8} {r['scheme']:>7} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
                       f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if r['two_grid'] else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
-                      f"ratio={r['step_over_bare']:.3f} reanalysed={r['reanalysed_fraction']:.2f} "
-                      f"factor_entries={r['factor_entries']} peak={r['peak_memory_mb']:.0f}MB", flush=True)
+                      f"ratio={r['step_over_bare']:.3f} plain={r['plain_periodic_s']:.3f} step/plain={r['step_over_plain']:.2f} "
+                      f"reanalysed={r['reanalysed_fraction']:.2f} "
+                      f"factor_entries={r['factor_entries']} factor={r['factor_gflops']:.1f}GFlop/s (dgemm {gflops:.0f}) "
+                      f"peak={r['peak_memory_mb']:.0f}MB", flush=True)
         if COMM.rank == 0 and args.scheme == "both" and args.two_grid != "both" and args.reuse != "both":
             paper, default = results[-2], results[-1]
             print(f"{name:>8} default scheme: step {default['step_s'] / paper['step_s']:.2f}x the paper's ring's", flush=True)

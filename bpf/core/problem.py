@@ -288,7 +288,7 @@ class FrameProblem:
             one: dict[str, float] = {}
             x = self._linear_solve(fields, dynamic, step_rhs, one, lookahead)
             for key, value in one.items():
-                total[key] = total.get(key, 0.0) + value if key != "factor_entries" else value
+                total[key] = total.get(key, 0.0) + value if key not in ("factor_entries", "factor_flops") else value
             u_new = x["u"]
             local = float(np.max(np.abs(u_new - w.x.array[:n]), initial=0.0))
             size = float(np.max(np.abs(u_new), initial=0.0))

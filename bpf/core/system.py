@@ -72,8 +72,10 @@ class MumpsOptions:
 
     ordering: int | None = None  # ICNTL(7); None lets MUMPS choose
     memory_relaxation: int = 50  # ICNTL(14), percent
-    symmetric: bool = False  # LDLᵀ instead of LU
+    symmetric: bool = False  # LDLᵀ instead of LU (serial only: see bpf.app.simulation)
     blr_tolerance: float = 0.0  # > 0: block low-rank factorisation (ICNTL(35), CNTL(7))
+    icntl: tuple[tuple[int, int], ...] = ()  # expert overrides ICNTL(i) = v, applied last (benchmarks)
+    cntl: tuple[tuple[int, float], ...] = ()  # expert overrides CNTL(i) = v
 
 
 def _event_time(name: str) -> float:
@@ -115,9 +117,18 @@ class MumpsSolver:
         F.setMumpsIcntl(14, o.memory_relaxation)
         if o.ordering is not None:
             F.setMumpsIcntl(7, o.ordering)
+        if o.symmetric:
+            # the usual ordering, not the compressed one (ICNTL(12) = 2, MUMPS's choice for a
+            # symmetric indefinite matrix): its weighted matching made the analysis of the 64²
+            # ten-ellipse matrix 6.5× slower (3.7 s against 0.57 s) for no less fill (bench/bench.py)
+            F.setMumpsIcntl(12, 1)
         if o.blr_tolerance > 0:
             F.setMumpsIcntl(35, 1)
             F.setMumpsCntl(7, o.blr_tolerance)
+        for i, v in o.icntl:
+            F.setMumpsIcntl(int(i), int(v))
+        for i, v in o.cntl:
+            F.setMumpsCntl(int(i), float(v))
         F.destroy()  # drops this wrapper's reference only; the KSP owns the factor
         self.ksp, self.A = ksp, A
 
@@ -149,7 +160,8 @@ class MumpsSolver:
             if timings is not None:
                 d = [_event_time(e) - t0 for e, t0 in zip(_EVENTS, before)]
                 timings.update(setup=t2 - t1, analysis=d[0] + d[2], factorisation=d[1] + d[3],
-                               solve=t3 - t2, mumps_solve=d[4], factor_entries=self.factor_entries())
+                               solve=t3 - t2, mumps_solve=d[4], factor_entries=self.factor_entries(),
+                               factor_flops=self.factor_flops())
         except PETSc.Error as err:
             raise SolverError(f"MUMPS failed: {err}") from err
         F = ksp.getPC().getFactorMatrix()
@@ -176,6 +188,15 @@ class MumpsSolver:
     def factor_entries(self) -> int:
         """Entries in the factors (INFOG(29)): the fill of the last factorisation."""
         return self._infog(29)
+
+    def factor_flops(self) -> float:
+        """Floating-point operations of the last factorisation (RINFOG(3), all ranks)."""
+        if self.ksp is None:
+            return 0.0
+        F = self.ksp.getPC().getFactorMatrix()
+        value = float(F.getMumpsRinfog(3))
+        F.destroy()
+        return value
 
     def ordering_used(self) -> int:
         """The ordering MUMPS applied (INFOG(7)): it falls back when the requested one is not built in."""

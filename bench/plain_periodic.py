@@ -1,0 +1,84 @@
+"""The limit reference of the bench (issue 14): the plain periodic Stokes matrix of a frame mesh.
+
+The same nx × ny Q2 / P1-disc mesh and Stokes blocks as bpf's problem, with the velocity nodes
+identified across both edge pairs (x = L with x = 0, y = H with y = 0: periodic without a shift,
+no mortar, no rings) by elimination, one velocity node and one pressure dof fixed (the gauges).
+What a fresh MUMPS factorisation of it costs is what a step of bpf cannot beat by much: the
+constraints only add rows. Serial (the identification is done with scipy on one process).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from bpf.core.frame import Frame
+from bpf.core.system import MumpsOptions, MumpsSolver
+
+
+def _to_scipy(M: PETSc.Mat) -> sp.csr_matrix:
+    M.assemble()
+    ai, aj, av = M.getValuesCSR()
+    return sp.csr_matrix((av, aj, ai), shape=M.getSize())
+
+
+def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix, int]:
+    """The eliminated saddle-point matrix [[PᵀAP, PᵀBᵀ], [BP, 0]] with the gauges, and its size."""
+    from dolfinx.fem.petsc import assemble_matrix
+
+    from bpf.core.forms import stokes_forms
+    from bpf.core.mesh import create_frame_mesh
+
+    mesh, _ = create_frame_mesh(MPI.COMM_SELF, frame, nx, ny)
+    forms = stokes_forms(mesh, frame.viscosity)
+    A, Bt = (_to_scipy(assemble_matrix(f)) for f in (forms.a_uu, forms.a_up))
+    for M in (A, Bt):
+        M.sum_duplicates()
+    x = forms.V.tabulate_dof_coordinates()[:, :2]
+    L, H = frame.length, frame.height
+    tol = 1e-9 * max(L, H)
+    key = np.round(np.column_stack([np.where(x[:, 0] > L - tol, 0.0, x[:, 0]),
+                                    np.where(x[:, 1] > H - tol, 0.0, x[:, 1])]) / tol).astype(np.int64)
+    _, master = np.unique(key, axis=0, return_inverse=True)  # one column per periodic node group
+    master = master.ravel()
+    n_nodes, n_groups = len(x), master.max() + 1
+    rows = np.concatenate([2 * np.arange(n_nodes), 2 * np.arange(n_nodes) + 1])
+    cols = np.concatenate([2 * master, 2 * master + 1])
+    P = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(2 * n_nodes, 2 * n_groups))
+    keep_u = np.arange(2, 2 * n_groups)  # gauge: the velocity of group 0 is zero
+    P = P[:, keep_u]
+    n_p = Bt.shape[1]
+    keep_p = np.arange(1, n_p)  # gauge: one pressure dof is zero
+    Au = (P.T @ A @ P).tocsr()
+    Bu = (P.T @ Bt[:, keep_p]).tocsr()
+    K = sp.bmat([[Au, Bu], [Bu.T, None]], format="csr")
+    K.sort_indices()
+    return K, K.shape[0]
+
+
+def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsOptions) -> dict:
+    """Seconds of a fresh MUMPS analysis + factorisation + solve of the plain periodic matrix."""
+    K, n = plain_periodic_matrix(frame, nx, ny)
+    it = PETSc.IntType
+    A = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data),
+                              comm=PETSc.COMM_SELF)
+    A.assemble()
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.array[:] = 1.0
+    solver = MumpsSolver(MPI.COMM_SELF, options)
+    solver.set_operator(A)
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    solver.solve(b, x, timings)
+    elapsed = time.perf_counter() - t0
+    out = {"plain_periodic_s": elapsed, "plain_periodic_unknowns": n,
+           "plain_periodic_factor_entries": int(timings.get("factor_entries", 0)),
+           "plain_periodic_residual": float(np.linalg.norm(K @ x.array - 1.0) / np.sqrt(n))}
+    solver.destroy()
+    for v in (A, b, x):
+        v.destroy()
+    return out
