@@ -183,6 +183,26 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
             "sigma_xy_last": last[0], "omega0_last": last[1]}
 
 
+def cli_step(name: str, nx: int, parts: list[dict], size: float, steps: int, scheme: str) -> float:
+    """Mean seconds per step of Simulation.run — the path `python3 -m bpf run` takes, with its
+    checkpoint every step, contact search, CSV rows — over the same steps as the bench, first
+    step (JIT, analysis) excluded."""
+    import tempfile
+
+    c = case(nx, parts, size=size)
+    if scheme == "paper":
+        for section, values in PAPER_RING.items():
+            c[section].update(values)
+    c["time"]["t_end"] = steps * c["time"]["dt"]
+    sim = Simulation(c, COMM)
+    for pb in (sim.problem, sim.coarse):
+        if pb is not None:
+            pb.mumps = replace(pb.mumps, symmetric=EXPERT["symmetric"], icntl=EXPERT["icntl"], cntl=EXPERT["cntl"])
+    folder = tempfile.mkdtemp(prefix="bpf-bench-cli-") if COMM.rank == 0 else None
+    sim.run(Path(COMM.bcast(folder)), progress=False)
+    return float(np.mean(np.diff(sim.step_clock)))
+
+
 def soak(steps: int) -> None:
     """Memory over many steps of the ten-particle case at nx = 32 (must stay flat)."""
     nx, parts, size = configurations()["ten32"]()
@@ -205,6 +225,8 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", help="configurations to run (default: all)")
     ap.add_argument("--csv", type=Path, default=Path("bench/results.csv"))
     ap.add_argument("--soak", type=int, default=0, help="run N steps and report memory instead")
+    ap.add_argument("--cli", action="store_true",
+                    help="also time the same steps through Simulation.run (the CLI's path) and report the ratio")
     ap.add_argument("--ordering", default="auto", help="MUMPS ordering (as [solver] ordering)")
     ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
     ap.add_argument("--factorisation", choices=("ldlt", "lu"), default="lu",
@@ -250,6 +272,9 @@ def main() -> None:
             results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops,
                                symmetric=EXPERT["symmetric"], icntl=" ".join(args.icntl), cntl=" ".join(args.cntl))
             results[-1].update(plain, step_over_plain=results[-1]["step_s"] / plain["plain_periodic_s"])
+            cli = cli_step(name, nx, parts, size, args.steps, scheme) if args.cli else float("nan")
+            results[-1].update(cli_step_s=cli, cli_over_bench=cli / results[-1]["step_s"],
+                               cli_over_plain=cli / plain["plain_periodic_s"])
             if COMM.rank == 0:
                 r = results[-1]
                 print(f"{r['case']:>8} {r['scheme']:>7} ranks={r['ranks']} nx={r['nx']:4d} N={r['particles']:3d} unknowns={r['unknowns']:7d} "
@@ -257,6 +282,7 @@ def main() -> None:
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} plain={r['plain_periodic_s']:.3f} step/plain={r['step_over_plain']:.2f} "
+                      f"cli={r['cli_step_s']:.3f}s cli/step={r['cli_over_bench']:.3f} cli/plain={r['cli_over_plain']:.2f} "
                       f"reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} factor={r['factor_gflops']:.1f}GFlop/s (dgemm {gflops:.0f}) "
                       f"peak={r['peak_memory_mb']:.0f}MB", flush=True)

@@ -246,6 +246,7 @@ class Simulation:
         self.repulsion = Repulsion(rep["stiffness"], rep["range"] * self.problem.h) if rep["enabled"] else None
         self._contacts_cache: tuple[tuple, Any] | None = None
         self.held_errors: tuple[float, float, np.ndarray] | None = None  # last two-grid error bars
+        self.step_clock: list[float] = []  # perf_counter() when each step's rows were written (benchmarks)
 
     def contacts(self, t: float):
         """Near contacts and the smallest gap at time t for the current particle state (cached
@@ -356,6 +357,7 @@ class Simulation:
                     sol = self.solve(t, estimate=k % est_every == 0)
                     outputs.write(k, t, sol, state, self.check_overlap(t))
                     written = k
+                    self.step_clock.append(time.perf_counter())
                     if bar:
                         bar.update(k, t, f"sigma_xy = {sol.stress.sigma_xy:.6g}")
                     if k == self.steps:
