@@ -18,12 +18,7 @@ from petsc4py import PETSc
 
 from bpf.core.frame import Frame
 from bpf.core.system import MumpsOptions, MumpsSolver
-
-
-def _to_scipy(M: PETSc.Mat) -> sp.csr_matrix:
-    M.assemble()
-    ai, aj, av = M.getValuesCSR()
-    return sp.csr_matrix((av, aj, ai), shape=M.getSize())
+from bpf.verification.reference import petsc_to_scipy
 
 
 def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix, int]:
@@ -35,7 +30,7 @@ def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix
 
     mesh, _ = create_frame_mesh(MPI.COMM_SELF, frame, nx, ny)
     forms = stokes_forms(mesh, frame.viscosity)
-    A, Bt = (_to_scipy(assemble_matrix(f)) for f in (forms.a_uu, forms.a_up))
+    A, Bt = (petsc_to_scipy(assemble_matrix(f)) for f in (forms.a_uu, forms.a_up))
     for M in (A, Bt):
         M.sum_duplicates()
     x = forms.V.tabulate_dof_coordinates()[:, :2]

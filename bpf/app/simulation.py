@@ -14,7 +14,7 @@ from mpi4py import MPI
 import numpy as np
 
 from bpf.app.case import ORDERINGS, dumps
-from bpf.fluids import fluid_from_case
+from bpf.fluids import Fluid, fluid_from_case
 from bpf.core.frame import Frame
 from bpf.core.nonlinear import FluidIteration
 from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
@@ -36,11 +36,11 @@ class OverlapError(ValueError):
     """Particles (or a particle and a periodic image) overlap."""
 
 
-def frame_from_case(case: dict[str, Any]) -> Frame:
+def frame_from_case(case: dict[str, Any], fluid: Fluid | None = None) -> Frame:
     """The frame, whose viscosity is the fluid's at the frame's shear rate (the matrix viscosity
     of homogeneous shear: the scale of relative viscosity, contact forces and error floors)."""
     f = case["frame"]
-    eta = float(fluid_from_case(case).viscosity(abs(f["shear_rate"])))
+    eta = float((fluid or fluid_from_case(case)).viscosity(abs(f["shear_rate"])))
     return Frame(f["length"], f["height"], f["shear_rate"], eta)
 
 
@@ -222,7 +222,8 @@ class Simulation:
 
     def __init__(self, case: dict[str, Any], comm: MPI.Comm = MPI.COMM_WORLD):
         self.case, self.comm = case, comm
-        self.frame = frame_from_case(case)
+        self.fluid = fluid_from_case(case)
+        self.frame = frame_from_case(case, self.fluid)
         s = case["solver"]
         if s["symmetric"] and comm.size > 1:
             raise ValueError("solver.symmetric = true (MUMPS LDLᵀ) runs on one process only: on several ranks "
@@ -231,7 +232,6 @@ class Simulation:
         mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"],
                              blr_tolerance=s["blr_tolerance"])
         nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]
-        self.fluid = fluid_from_case(case)
         iteration = FluidIteration(s["fluid_iteration"], s["fluid_tolerance"], s["fluid_max_iterations"])
         opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=self.fluid, iteration=iteration)
         self.problem = FrameProblem(comm, self.frame, nx, ny, **opts)

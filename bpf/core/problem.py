@@ -287,8 +287,9 @@ class FrameProblem:
                 b.destroy()
             one: dict[str, float] = {}
             x = self._linear_solve(fields, dynamic, step_rhs, one, lookahead)
-            for key, value in one.items():
-                total[key] = total.get(key, 0.0) + value if key not in ("factor_entries", "factor_flops") else value
+            for key, value in one.items():  # times add up over the iterates; the factor's size does not
+                per_factor = key in ("factor_entries", "factor_flops")
+                total[key] = value if per_factor else total.get(key, 0.0) + value
             u_new = x["u"]
             local = float(np.max(np.abs(u_new - w.x.array[:n]), initial=0.0))
             size = float(np.max(np.abs(u_new), initial=0.0))
@@ -402,9 +403,12 @@ class Assembled:
         solver = MumpsSolver(comm, problem.mumps)
         solver.set_operator(A)
         out = cls(A, solver, fields, is_rows, patterns, writers)
-        r0 = start["u"]
-        out.velocity_index = index["u"]  # u-field index → AIJ index
-        out.velocity_rows = index["u"][r0: r0 + layout["u"][0]].astype(PETSc.IntType)
+        if problem.forms.iterate is not None:  # the velocity block is re-written per fluid iterate:
+            # its (fixed) structure mapped to AIJ indices once
+            indptr, cols, _ = problem.A.getValuesCSR()
+            r0 = start["u"]
+            out.velocity_csr = (indptr, index["u"][cols].astype(PETSc.IntType),
+                                index["u"][r0: r0 + layout["u"][0]].astype(PETSc.IntType))
         return out
 
     def fits(self, fields: list[Field]) -> bool:
@@ -424,10 +428,9 @@ class Assembled:
         """Write the time-dependent values (and their transposes) into the owned rows, and the
         re-assembled velocity block of a nonlinear law (same structure as when built)."""
         if velocity_block is not None:
-            indptr, cols, values = velocity_block.getValuesCSR()
-            rows = self.velocity_rows
-            self.A.setValuesIJV(indptr, self.velocity_index[cols].astype(PETSc.IntType), values,
-                                addv=PETSc.InsertMode.INSERT_VALUES, rowmap=rows)
+            indptr, cols, rows = self.velocity_csr
+            values = velocity_block.getValuesCSR()[2]
+            self.A.setValuesIJV(indptr, cols, values, addv=PETSc.InsertMode.INSERT_VALUES, rowmap=rows)
         for key, d in data.items():
             w, wt, perm = self.writers[key]
             w.write(self.A, d)

@@ -186,7 +186,8 @@ def _build_mesh_arrays(L, H, major, minor, center, theta, h_far, h_near, mirror,
 # --------------------------------------------------------------------------------------------
 # solve
 # --------------------------------------------------------------------------------------------
-def _petsc_to_scipy(A):
+def petsc_to_scipy(A):
+    """The assembled PETSc matrix A (serial) as scipy CSR; A is destroyed."""
     A.assemble()
     ai, aj, av = A.getValuesCSR()
     out = sp.csr_matrix((av.copy(), aj.copy(), ai.copy()), shape=A.getSize())
@@ -284,7 +285,7 @@ class TaylorHood:
         u, v = ufl.TrialFunction(self.V), ufl.TestFunction(self.V)
         p = ufl.TrialFunction(self.Q)
         self.nonlinear = callable(eta)
-        self.B = _petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(-p * ufl.div(v) * ufl.dx)))
+        self.B = petsc_to_scipy(fem.petsc.assemble_matrix(fem.form(-p * ufl.div(v) * ufl.dx)))
         if not self.nonlinear:
             self._eta = fem.Constant(msh, PETSc.ScalarType(eta))
         else:
@@ -306,7 +307,7 @@ class TaylorHood:
         import dolfinx.fem.petsc  # noqa: F401
         import dolfinx.fem as fem
 
-        return _petsc_to_scipy(fem.petsc.assemble_matrix(form))
+        return petsc_to_scipy(fem.petsc.assemble_matrix(form))
 
     def set_velocity(self, velocity):
         """Re-evaluate η at the velocity (blocked coefficients): K = K(u) (Picard), and return
