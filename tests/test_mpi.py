@@ -16,7 +16,7 @@ from test_cli import TINY
 pytestmark = pytest.mark.serial_only
 HERE = Path(__file__).parent
 PHYSICS = ["test_frame.py", "test_particles.py", "test_rigid.py", "test_simulation.py", "test_pattern.py",
-           "test_correction.py", "test_fluids.py", "test_constraints.py"]
+           "test_correction.py", "test_fluids.py", "test_constraints.py", "test_viscoelastic.py"]
 
 
 def mpirun(*args: str, n: int = 2, cwd: Path = HERE) -> subprocess.CompletedProcess:
@@ -55,15 +55,25 @@ time_constant = 2.0
 power_index = 0.4
 """
 
+OLDROYD_B = """
+[fluid]
+model = "oldroyd_b"
+solvent_viscosity = 0.3
+polymer_viscosity = 0.4
+relaxation_time = 0.6
+"""
+FLUIDS = {"carreau": CARREAU, "oldroyd_b": OLDROYD_B}
 
-@pytest.mark.parametrize("fluid", ["newtonian", "carreau"])
+
+@pytest.mark.parametrize("fluid", ["newtonian", "carreau", "oldroyd_b"])
 def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
     """Two particles (one straddling the sliding edge): bulk.csv and particles.csv agree (a
-    Carreau fluid to its iteration tolerance, 1e-9 of the velocity scale)."""
+    Carreau fluid to its iteration tolerance, 1e-9 of the velocity scale; Oldroyd-B to that of
+    its conformation solve, GMRES to 1e-13)."""
     case = tmp_path / "case.toml"
     text = TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8").replace("shear_rate = 2.0", "shear_rate = 1.3")
-    if fluid == "carreau":
-        text = text.replace("viscosity = 0.5\n", "") + CARREAU
+    if fluid != "newtonian":
+        text = text.replace("viscosity = 0.5\n", "") + FLUIDS[fluid]
     case.write_text(text + PARTICLES)
     serial = subprocess.run([sys.executable, "-m", "bpf", "run", str(case), "--out", str(tmp_path / "s"), "--quiet"],
                             capture_output=True, text=True)
@@ -107,3 +117,30 @@ def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
         # round-off; what vanishes (N1, the energy residual) agrees in absolute terms
         bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-10)
         assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5] - b[bad][:5], b[bad][:5])
+
+
+def test_viscoelastic_restart_on_another_number_of_ranks(tmp_path):
+    """The conformation checkpoint is stored by original cell and dof position: a run cut on one
+    rank and restarted on two reproduces the uninterrupted serial run."""
+    import tomllib
+
+    from bpf.app.case import dumps, validate
+
+    text = TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8").replace("viscosity = 0.5\n", "")
+    text = text.replace("t_end = 0.3", "t_end = 0.6")
+    case = validate(tomllib.loads(text + OLDROYD_B + PARTICLES))
+    full = tmp_path / "full.toml"
+    full.write_text(dumps(case))
+    cut = dict(case, time=dict(case["time"], t_end=case["time"]["t_end"] / 2))
+    short = tmp_path / "cut.toml"
+    short.write_text(dumps(cut))
+    for args in ((str(full), "--out", str(tmp_path / "s")), (str(short), "--out", str(tmp_path / "c"))):
+        r = subprocess.run([sys.executable, "-m", "bpf", "run", *args, "--quiet"], capture_output=True, text=True, cwd=HERE)
+        assert r.returncode == 0, r.stderr
+    (tmp_path / "c" / "case.toml").write_text(dumps(case))  # continue to the full t_end
+    resumed = mpirun("-m", "bpf", "run", "--restart", str(tmp_path / "c"), "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    for name in ("bulk.csv", "particles.csv"):
+        a, b = _series(tmp_path / "s" / name), _series(tmp_path / "c" / name)
+        assert a.shape == b.shape
+        assert np.allclose(a, b, rtol=1e-8, atol=1e-10, equal_nan=True), name

@@ -159,13 +159,19 @@ def _fluid(given: Any, frame: dict[str, Any], errors: list[str]) -> dict[str, An
             out[key] = default
     bounds = {"viscosity": (0, "positive"), "zero_shear_viscosity": (0, "positive"), "power_index": (0, "positive"),
               "yasuda_exponent": (0, "positive"), "consistency": (0, "positive"), "cutoff_shear_rate": (0, "positive"),
-              "infinite_shear_viscosity": (None, "non-negative"), "time_constant": (None, "non-negative")}
+              "infinite_shear_viscosity": (None, "non-negative"), "time_constant": (None, "non-negative"),
+              "solvent_viscosity": (0, "positive"), "polymer_viscosity": (0, "positive"),
+              "relaxation_time": (0, "positive")}
     for key, (_, word) in bounds.items():
         v = out.get(key)
         if isinstance(v, float) and math.isfinite(v) and not (v > 0 if word == "positive" else v >= 0):
             why = " (n <= 0: the shear stress would fall as the shear rate grows, an ill-posed flow)" \
                 if key == "power_index" else ""
             errors.append(f"fluid.{key} must be {word}, got {v!r}{why}")
+    alpha = out.get("mobility")
+    if isinstance(alpha, float) and math.isfinite(alpha) and not 0 < alpha < 1:
+        errors.append(f"fluid.mobility must lie in (0, 1), got {alpha!r} (α = 0 is model = \"oldroyd_b\"; "
+                      "α = 1 is singular in shear)")
     e0, einf = out.get("zero_shear_viscosity"), out.get("infinite_shear_viscosity")
     if isinstance(e0, float) and isinstance(einf, float) and einf > e0:
         errors.append(f"fluid.infinite_shear_viscosity = {einf:g} exceeds fluid.zero_shear_viscosity = {e0:g}")

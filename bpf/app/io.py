@@ -89,10 +89,12 @@ class FieldWriter:
     """Velocity (Q2) and pressure / shear rate √(2D:D) (DG1) for ParaView, as VTX (.bp) folders.
 
     VTX cannot write the DPC pressure directly, so pressure and shear rate are interpolated into
-    discontinuous Q1 first.
+    discontinuous Q1 first. A viscoelastic run adds the conformation c (components xx, xy, yy, in
+    its own discontinuous Q1 space) and its trace.
     """
 
-    def __init__(self, folder: Path, V: fem.FunctionSpace, Q: fem.FunctionSpace):
+    def __init__(self, folder: Path, V: fem.FunctionSpace, Q: fem.FunctionSpace,
+                 conformation: fem.FunctionSpace | None = None):
         mesh = V.mesh
         W = fem.functionspace(mesh, ("DG", 1))
         self.u_out = fem.Function(V, name="velocity")
@@ -106,18 +108,31 @@ class FieldWriter:
         comm = mesh.comm
         self._wu = io.VTXWriter(comm, str(folder / "velocity.bp"), [self.u_out], engine="BP4")
         self._wp = io.VTXWriter(comm, str(folder / "pressure_shear_rate.bp"), [self.p_out, self.rate], engine="BP4")
+        self._wc = None
+        if conformation is not None:
+            self.c_out = fem.Function(conformation, name="conformation")
+            self.trace = fem.Function(W, name="conformation_trace")
+            self._trace_expr = fem.Expression(self.c_out[0] + self.c_out[2], points)
+            self._wc = io.VTXWriter(comm, str(folder / "conformation.bp"), [self.c_out, self.trace], engine="BP4")
 
-    def write(self, t: float, u: fem.Function, p: fem.Function) -> None:
+    def write(self, t: float, u: fem.Function, p: fem.Function, conformation=None) -> None:
+        """The fields at time t (``conformation``: a bpf.core.conformation.Conformation)."""
         self.u_out.x.array[:] = u.x.array
         self._p.x.array[:] = p.x.array
         self.p_out.interpolate(self._p_expr)
         self.rate.interpolate(self._rate_expr)
         self._wu.write(t)
         self._wp.write(t)
+        if self._wc is not None and conformation is not None:
+            self.c_out.x.array[:] = conformation.c.x.array
+            self.trace.interpolate(self._trace_expr)
+            self._wc.write(t)
 
     def close(self) -> None:
         self._wu.close()
         self._wp.close()
+        if self._wc is not None:
+            self._wc.close()
 
 
 class Progress:

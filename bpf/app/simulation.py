@@ -15,6 +15,7 @@ import numpy as np
 
 from bpf.app.case import ORDERINGS, dumps
 from bpf.fluids import Fluid, fluid_from_case
+from bpf.core.conformation import Conformation
 from bpf.core.frame import Frame
 from bpf.core.nonlinear import FluidIteration
 from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
@@ -28,7 +29,8 @@ from bpf.core.system import MumpsOptions, SolverError
 from bpf.particles.timeint import Kinematics
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
-               "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error", "fluid_iterations"]
+               "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error", "fluid_iterations",
+               "sigma_xy_polymer", "n1_polymer"]
 PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings", "omega_error"]
 
 
@@ -154,11 +156,13 @@ class Step:
     fine: Solution  # the fine-mesh solve (multipliers, mortar) the fields come from
     stress: BulkStress
     rigid: np.ndarray  # (N, 3): U, V, ω
-    dissipation: float
+    dissipation: float  # the stress power ∫ σ:D dA (a viscoelastic fluid: solvent and polymer)
     contact_power: float
     sigma_xy_error: float
     n1_error: float
     omega_error: np.ndarray  # (N,)
+    polymer: np.ndarray | None = None  # ⟨τ_p⟩ (2×2), a viscoelastic fluid's volume average
+    coarse: Solution | None = None  # the coarse solve of this step, if one was made
 
     @property
     def shift(self) -> float:
@@ -194,22 +198,26 @@ class RunOutputs:
         fields = None
         if every:
             folder = out / ("fields" if resume is None else f"fields_from_step_{resume}")
-            fields = FieldWriter(folder, sim.problem.V, sim.problem.Q)
+            conformation = sim.conformation.W if sim.conformation is not None else None
+            fields = FieldWriter(folder, sim.problem.V, sim.problem.Q, conformation)
         return cls(bulk, parts, fields, every, sim.frame.area, sim.frame.shear_rate)
 
-    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float) -> None:
+    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float,
+              conformation: Conformation | None = None) -> None:
         """The rows of step k (and its fields every ``fields_every`` steps)."""
         st, diss = sol.stress, sol.dissipation
         power = st.sigma_xy * self.shear_rate * self.area + sol.contact_power
         residual = (power - diss) / max(abs(diss), 1e-300)
+        tp = sol.polymer if sol.polymer is not None else np.zeros((2, 2))
         self.bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1], st.sigma_yx,
-                          diss, residual, gap, sol.sigma_xy_error, sol.n1_error, sol.fine.iterations]])
+                          diss, residual, gap, sol.sigma_xy_error, sol.n1_error, sol.fine.iterations,
+                          tp[0, 1], tp[0, 0] - tp[1, 1]]])
         if self.particles is not None:
             rig = sol.rigid
             self.particles.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0], rig[i, 1],
                                    rig[i, 2], state.crossings[i], sol.omega_error[i]] for i in range(len(rig))])
         if self.fields is not None and k % self.fields_every == 0:
-            self.fields.write(t, sol.u, sol.p)
+            self.fields.write(t, sol.u, sol.p, conformation)
 
     def close(self) -> None:
         for f in (self.bulk, self.particles, self.fields):
@@ -224,6 +232,7 @@ class Simulation:
         self.case, self.comm = case, comm
         self.fluid = fluid_from_case(case)
         self.frame = frame_from_case(case, self.fluid)
+        viscoelastic = getattr(self.fluid, "viscoelastic", False)
         s = case["solver"]
         if s["symmetric"] and comm.size > 1:
             raise ValueError("solver.symmetric = true (MUMPS LDLᵀ) runs on one process only: on several ranks "
@@ -233,11 +242,20 @@ class Simulation:
                              blr_tolerance=s["blr_tolerance"])
         nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]
         iteration = FluidIteration(s["fluid_iteration"], s["fluid_tolerance"], s["fluid_max_iterations"])
-        opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=self.fluid, iteration=iteration)
+        stokes_fluid = self.fluid.solvent if viscoelastic else self.fluid  # τ_p enters as a known stress
+        opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=stokes_fluid, iteration=iteration)
         self.problem = FrameProblem(comm, self.frame, nx, ny, **opts)
         self.coarse = None
         if case["accuracy"]["two_grid"] and case["particle"]:  # (case.validate: nx, ny even)
             self.coarse = FrameProblem(comm, self.frame, nx // 2, ny // 2, **opts)
+        # a viscoelastic fluid: each mesh carries its own conformation field (bpf.core.conformation),
+        # so the coarse mesh of the two-grid estimate is solved every step
+        self.conformation = self.coarse_conformation = None
+        if viscoelastic:
+            self.conformation = Conformation(self.problem.V, self.frame, self.fluid, nx, ny, self.problem.evaluator)
+            if self.coarse is not None:
+                self.coarse_conformation = Conformation(self.coarse.V, self.frame, self.fluid, nx // 2, ny // 2,
+                                                        self.coarse.evaluator)
         self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
@@ -271,15 +289,16 @@ class Simulation:
         return gap
 
     def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra,
-                  stride: int = 1) -> Solution:
+                  stride: int = 1, conformation: Conformation | None = None) -> Solution:
         """One mesh's solve at time t (with the contact power). ``stride``: the mesh is
         solved every stride-th step (the coarse one every ``accuracy.estimate_every``), so its superset
         pattern covers the configurations of those coming steps, not of the next few."""
         shift = self.frame.shift(t)
         rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
         ahead, step = self.case["solver"]["lookahead"], stride * self.dt
+        force = conformation.stokes_rhs() if conformation is not None else None
         return problem.solve(shift, rings, loads, extra,
-                             lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh))
+                             lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh), force=force)
 
     def solve(self, t: float, estimate: bool = True) -> Step:
         """The step at time t: the fine solve and, with the two-grid error estimate, the coarse
@@ -291,28 +310,53 @@ class Simulation:
             p = self.particles
             loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
                                                  self.contacts(t)[0])
-        fine = self._solve_on(self.problem, self.particles.mesh, t, loads, extra)
+        fine = self._solve_on(self.problem, self.particles.mesh, t, loads, extra, conformation=self.conformation)
         work = fine.contact_power
-        diss = self.problem.dissipation(fine.u)
+        diss = self._stress_power(self.problem, self.conformation, fine.u)
+        polymer = self.conformation.mean_polymer_stress() if self.conformation is not None else None
         n = len(self.particles)
         if self.coarse is None or n == 0:
             # without particles the frame's simple shear is exact (error 0); else no estimate
             err = 0.0 if n == 0 else float("nan")
-            return Step(fine, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err))
-        if not estimate and self.held_errors is not None and not self.case["accuracy"]["extrapolate"]:
-            return Step(fine, fine.stress, fine.rigid, diss, work, *self.held_errors)
-        stride = 1 if self.case["accuracy"]["extrapolate"] else self.case["accuracy"]["estimate_every"]
-        coarse = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride)
+            return Step(fine, fine.stress, fine.rigid, diss, work, err, err, np.full(n, err), polymer)
+        every_step = self.case["accuracy"]["extrapolate"] or self.coarse_conformation is not None
+        if not estimate and self.held_errors is not None and not every_step:
+            return Step(fine, fine.stress, fine.rigid, diss, work, *self.held_errors, polymer)
+        stride = 1 if every_step else self.case["accuracy"]["estimate_every"]
+        coarse = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride, self.coarse_conformation)
         stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
             rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
-            diss_c = self.coarse.dissipation(coarse.u)
+            diss_c = self._stress_power(self.coarse, self.coarse_conformation, coarse.u)
             diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, coarse.contact_power))
+            if polymer is not None:
+                polymer = extrapolate(polymer, self.coarse_conformation.mean_polymer_stress())
         errors = step_errors(fine, coarse, stress, rigid, self.frame.viscosity, self.frame.shear_rate,
                              self.problem.h, [e.minor for e in self.particles.shapes])
         self.held_errors = errors
-        return Step(fine, stress, rigid, diss, work, *errors)
+        return Step(fine, stress, rigid, diss, work, *errors, polymer, coarse)
+
+    @staticmethod
+    def _stress_power(problem: FrameProblem, conformation: Conformation | None, u) -> float:
+        """∫ σ:D dA: the solvent's dissipation, plus the polymer's power ∫ τ_p:D for a viscoelastic fluid."""
+        power = problem.dissipation(u)
+        return power + conformation.polymer_power(u) if conformation is not None else power
+
+    def advance_conformation(self, sol: Step, t: float) -> None:
+        """cᵏ → cᵏ⁺¹ on each mesh with that mesh's velocity of step k (bpf.core.conformation)."""
+        shift = self.frame.shift(t + self.dt)
+        if self.conformation is not None:
+            self.conformation.advance(sol.u, self.dt, shift)
+        if self.coarse_conformation is not None and sol.coarse is not None:
+            self.coarse_conformation.advance(sol.coarse.u, self.dt, shift)
+
+    def _conformation_arrays(self) -> dict[str, np.ndarray]:
+        out = {}
+        for name, c in (("conformation", self.conformation), ("coarse_conformation", self.coarse_conformation)):
+            if c is not None:
+                out.update(c.to_arrays(name))
+        return out
 
     def _held_arrays(self) -> dict[str, np.ndarray]:
         """The held error bars, for the checkpoint (a restart then holds the same values)."""
@@ -343,7 +387,7 @@ class Simulation:
         state = self.particles.state
         ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
-        k, good = start, (start, state.to_arrays() | self._held_arrays())  # the last state a restart can resume from
+        k, good = start, (start, state.to_arrays() | self._held_arrays() | self._conformation_arrays())  # the last state a restart can resume from
         est_every = self.case["accuracy"]["estimate_every"]
         written = start - 1  # the last step whose rows are on disk
         with StopSignals() as stop:
@@ -351,22 +395,23 @@ class Simulation:
                 self.check_overlap(start * self.dt)
                 for k in range(start, self.steps + 1):
                     t = k * self.dt
-                    good = (k, state.to_arrays() | self._held_arrays())
+                    good = (k, state.to_arrays() | self._held_arrays() | self._conformation_arrays())
                     if k % ck_every == 0 or k == start:
                         self._checkpoint(checkpoint, *good)
                     sol = self.solve(t, estimate=k % est_every == 0)
-                    outputs.write(k, t, sol, state, self.check_overlap(t))
+                    outputs.write(k, t, sol, state, self.check_overlap(t), self.conformation)
                     written = k
                     self.step_clock.append(time.perf_counter())
                     if bar:
                         bar.update(k, t, f"sigma_xy = {sol.stress.sigma_xy:.6g}")
                     if k == self.steps:
                         break
+                    self.advance_conformation(sol, t)
                     if len(self.particles):
                         state.advance(sol.rigid[:, :2], sol.rigid[:, 2], self.dt)
                         state.wrap(frame, frame.shift(t + self.dt))
                     if stop.requested(comm):
-                        self._checkpoint(checkpoint, k + 1, state.to_arrays() | self._held_arrays())
+                        self._checkpoint(checkpoint, k + 1, state.to_arrays() | self._held_arrays() | self._conformation_arrays())
                         raise Interrupted(f"stopped by {stop.name} after step {k}; "
                                           f"continue with: python3 -m bpf run --restart {out}")
                     if len(self.particles):
@@ -397,6 +442,12 @@ class Simulation:
         if len(state.theta) != len(self.particles):
             raise ValueError(f"{path} holds {len(state.theta)} particles, the case {len(self.particles)}")
         self.particles.state = state
+        for name, c in (("conformation", self.conformation), ("coarse_conformation", self.coarse_conformation)):
+            if c is not None:
+                if f"{name}_c" not in data:
+                    raise ValueError(f"{path} holds no {name.replace('_', ' ')} field: it is not a checkpoint of "
+                                     "this viscoelastic case")
+                c.from_arrays(data, name)
         if "held_errors" in data:
             held = np.asarray(data["held_errors"], dtype=float)
             self.held_errors = (float(held[0]), float(held[1]), held[2:].copy())
@@ -432,6 +483,15 @@ class Simulation:
                     "estimate_every": self.case["accuracy"]["estimate_every"],
                     "mean_fluid_iterations": float(np.mean(series["fluid_iterations"][window])),
                 })
+                if self.conformation is not None:
+                    gdot = self.frame.shear_rate
+                    summary.update({
+                        "weissenberg": self.fluid.weissenberg(gdot),
+                        "mean_sigma_xy_polymer": float(np.mean(series["sigma_xy_polymer"][window])),
+                        "mean_n1_polymer": float(np.mean(series["n1_polymer"][window])),
+                        "first_normal_stress_coefficient": float(np.mean(series["n1"][window]) / gdot ** 2),
+                        "first_normal_stress_coefficient_error": _finite(n1_err / gdot ** 2),
+                    })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)
 

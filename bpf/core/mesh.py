@@ -6,7 +6,7 @@ from mpi4py import MPI
 
 import gmsh
 from dolfinx.io import gmshio
-from dolfinx.mesh import Mesh, MeshTags
+from dolfinx.mesh import GhostMode, Mesh, MeshTags, create_cell_partitioner
 
 from bpf.core.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
 
@@ -16,7 +16,8 @@ def create_frame_mesh(
 ) -> tuple[Mesh, MeshTags]:
     """Regular ``nx × ny`` quadrilateral mesh of [0, L] × [0, H] with sides tagged Γ1..Γ4.
 
-    The mesh is built by gmsh on rank 0 and distributed by dolfinx. Returns the mesh and the facet
+    The mesh is built by gmsh on rank 0 and distributed by dolfinx with a layer of ghost cells
+    across partition boundaries (GhostMode.shared_facet). Returns the mesh and the facet
     tags (BOTTOM=1, RIGHT=2, TOP=3, LEFT=4).
     """
     for name, n in (("nx", nx), ("ny", ny)):
@@ -44,7 +45,10 @@ def create_frame_mesh(
                 gmsh.model.addPhysicalGroup(1, [line], tag, name=name)
             gmsh.model.addPhysicalGroup(2, [surface], 1, name="frame")
             gmsh.model.mesh.generate(2)
-        mesh, _, facet_tags = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+        # shared-facet ghosting: the conformation's DG facet integrals (bpf.core.conformation) need
+        # both cells of a facet on a partition boundary
+        mesh, _, facet_tags = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2,
+                                                   partitioner=create_cell_partitioner(GhostMode.shared_facet))
     finally:
         if comm.rank == 0:
             gmsh.model.remove()

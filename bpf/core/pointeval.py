@@ -102,6 +102,23 @@ class PointEvaluator:
             out[idx] = n
         return out
 
+    def values(self, points: np.ndarray, f: fem.Function) -> np.ndarray:
+        """f at ``points`` (n, block size), replicated on every rank; ``f`` lives on this
+        evaluator's space (each point is evaluated by its owning rank from that rank's dofs)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        cells, owner = self._owners(points)
+        mine = np.flatnonzero(owner == self.comm.rank)
+        bs = f.function_space.dofmap.index_map_bs
+        local = np.zeros((len(mine), bs))
+        if len(mine):
+            phi = self._element.tabulate(0, self.pull_back(points[mine], cells[mine]))[0, :, :, 0]
+            coefficients = f.x.array.reshape(-1, bs)[f.function_space.dofmap.list[cells[mine]]]
+            local = np.einsum("pd,pdb->pb", phi, coefficients)
+        out = np.empty((len(points), bs))
+        for idx, v in self.comm.allgather((mine, local)):
+            out[idx] = v
+        return out
+
     def rows(self, points: np.ndarray) -> PointRows:
         """Basis rows at ``points`` (the same array on every rank), replicated on every rank."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)

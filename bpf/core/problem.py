@@ -149,19 +149,23 @@ class FrameProblem:
 
     def solve(self, shift: float, rings: RingBlocks | None = None, loads: np.ndarray | None = None,
               extra_stress: np.ndarray | None = None,
-              lookahead: Callable[[], Sequence[tuple[float, RingBlocks | None]]] | None = None) -> Solution:
+              lookahead: Callable[[], Sequence[tuple[float, RingBlocks | None]]] | None = None,
+              force: np.ndarray | None = None) -> Solution:
         """Solve the instantaneous problem at sliding shift Δ (and with the given rigid rings).
 
         ``loads`` (N, 3): external forces/torques on the particles; ``extra_stress``: their
         contribution ∫ ⟨σ⟩ dA to the bulk stress (see bpf.particles.contact). With ``reuse_pattern``,
         ``lookahead()`` gives the (shift, rings) of the coming steps, whose entries the superset
-        pattern built at a re-analysis then covers (bpf.core.pattern).
+        pattern built at a re-analysis then covers (bpf.core.pattern). ``force``: owned entries added
+        to the velocity right-hand side (the polymer stress's −∫τ_p:D(v), bpf.core.conformation).
         """
         comm = self.comm
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
         instant = Instant(shift, rings, loads)
         fields, dynamic, rhs = self._system_at(instant)
+        if force is not None:
+            rhs["u"] = rhs["u"] + force
         mortar = self.sliding.at(shift)
         with_rings = rings is not None and rings.num_points > 0
         timings["blocks"] = time.perf_counter() - t0

@@ -11,6 +11,7 @@ from typing import Any
 from .base import Fluid, shear_rate, strain_rate
 from .generalized_newtonian import CarreauYasuda, PowerLaw
 from .newtonian import Newtonian
+from .viscoelastic import Giesekus, OldroydB, Viscoelastic
 
 #: model → key → (default or None if required, description)
 FLUID_SCHEMA: dict[str, dict[str, tuple[float | None, str]]] = {
@@ -27,6 +28,17 @@ FLUID_SCHEMA: dict[str, dict[str, tuple[float | None, str]]] = {
         "power_index": (None, "n in η = K γ̇^(n−1)"),
         "cutoff_shear_rate": (None, "γ̇_c: below it η levels off at K γ̇_c^(n−1) (default 1e-3 |frame.shear_rate|)"),
     },
+    "oldroyd_b": {
+        "solvent_viscosity": (None, "η_s, the Newtonian solvent's viscosity"),
+        "polymer_viscosity": (None, "η_p: τ_p = (η_p/λ)(c − I)"),
+        "relaxation_time": (None, "λ, the polymer relaxation time (Wi = λ|γ̇|)"),
+    },
+    "giesekus": {
+        "solvent_viscosity": (None, "η_s, the Newtonian solvent's viscosity"),
+        "polymer_viscosity": (None, "η_p: τ_p = (η_p/λ)(c − I)"),
+        "relaxation_time": (None, "λ, the polymer relaxation time (Wi = λ|γ̇|)"),
+        "mobility": (None, "α in (0, 1): the anisotropic drag α (c − I)²"),
+    },
 }
 
 
@@ -40,6 +52,10 @@ def fluid_from_parameters(parameters: dict[str, Any]) -> Fluid:
         return CarreauYasuda(**p)
     if model == "power_law":
         return PowerLaw(**p)
+    if model == "oldroyd_b":
+        return OldroydB(**p)
+    if model == "giesekus":
+        return Giesekus(**p)
     raise ValueError(f"unknown fluid model {model!r}; known: {', '.join(FLUID_SCHEMA)}")
 
 
@@ -47,5 +63,5 @@ def fluid_from_case(case: dict[str, Any]) -> Fluid:
     return fluid_from_parameters(case["fluid"])
 
 
-__all__ = ["Fluid", "Newtonian", "CarreauYasuda", "PowerLaw", "FLUID_SCHEMA", "fluid_from_case",
+__all__ = ["Fluid", "Newtonian", "CarreauYasuda", "PowerLaw", "OldroydB", "Giesekus", "Viscoelastic", "FLUID_SCHEMA", "fluid_from_case",
            "fluid_from_parameters", "shear_rate", "strain_rate"]

@@ -4,7 +4,9 @@ Lees–Edwards periodicity at shift Δ is periodicity on the lattice spanned by 
 once the mean shear γ̇ (y − H/2) e_x is removed. Plane waves with wave vectors in the reciprocal
 lattice are therefore admissible: a stream function ψ gives a divergence-free velocity, a second
 wave a pressure, and b = −∇·σ the body force that makes them an exact Stokes solution — for
-any fluid law σ = −pI + 2η(γ̇)D (bpf.fluids), the body force then carrying ∇η.
+any fluid law σ = −pI + 2η(γ̇)D (bpf.fluids), the body force then carrying ∇η. For a viscoelastic
+fluid a third wave gives the conformation c, whose constitutive equation gets the source that
+makes it exact, and the body force carries ∇·τ_p(c) (bpf.core.conformation).
 """
 
 from __future__ import annotations
@@ -47,7 +49,25 @@ class Manufactured:
         kx, ky = self.k_p
         return 0.7 * ufl.cos(kx * x[0] + ky * x[1] + 0.3)
 
+    def conformation(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
+        """A symmetric positive-definite c = I + waves (eigenvalues ≥ 1 − 0.45)."""
+        kx, ky = reciprocal(self.frame, self.shift, 1, -2)
+        phase = kx * x[0] + ky * x[1]
+        a, b, d = 0.3 * ufl.cos(phase), 0.15 * ufl.sin(phase + 0.4), 0.25 * ufl.cos(phase + 1.1)
+        return ufl.Identity(2) + ufl.as_matrix([[a, b], [b, d]])
+
+    def conformation_source(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
+        """The steady constitutive equation's residual at the exact u and c (its source)."""
+        fluid = self.fluid
+        u, c = self.velocity(x), self.conformation(x)
+        L = ufl.grad(u)
+        return ufl.dot(ufl.grad(c), u) - L * c - c * L.T + fluid.relaxation(c) / fluid.lam
+
     def body_force(self, x: ufl.SpatialCoordinate) -> ufl.core.expr.Expr:
         u, p = self.velocity(x), self.pressure(x)
-        sigma = self.fluid.stress(strain_rate(u)) - p * ufl.Identity(2)
+        if getattr(self.fluid, "viscoelastic", False):
+            sigma = (self.fluid.solvent.stress(strain_rate(u)) + self.fluid.polymer_stress(self.conformation(x))
+                     - p * ufl.Identity(2))
+        else:
+            sigma = self.fluid.stress(strain_rate(u)) - p * ufl.Identity(2)
         return -ufl.div(sigma)

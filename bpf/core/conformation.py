@@ -1,0 +1,330 @@
+"""The constitutive equation of the conformation tensor c in the sliding bi-periodic frame.
+
+Discretisation (the variational-form module of bpf.fluids.viscoelastic):
+
+* c in discontinuous bilinear Q1 (three components c_xx, c_xy, c_yy), the upper-convected equation
+
+      ∂c/∂t + u·∇c − ∇u·c − c·∇uᵀ + (1/λ)[(c − I) + α(c − I)²] = 0
+
+  in the non-conservative upwind DG form: on each element ∫_K (u·∇c):T plus, on its inflow facets
+  (u·n < 0), ∫ |u·n| (c − c_ext):T, c_ext the upwind neighbour's trace (Lesaint & Raviart 1974;
+  the DG of the Hulsen group's DEVSS/DG, Hwang, Hulsen & Meijer 2004).
+* The frame: the exterior trace of a facet on Γ2/Γ4 is the opposite side's (periodic, no jump) and
+  on Γ3/Γ1 that of the image under the current shift, c(x, H⁺) = c({x − Δ}*, 0⁺) (Lees–Edwards
+  without a jump: c is objective, its value is continuous across the sliding edge). These couplings
+  are a hand-assembled block on the common refinement of the top and shifted bottom facets, with
+  the same Gauss points for the own and the image traces, so a uniform c is exact for any shift.
+* Time: BDF2, semi-implicit and second order — the advecting velocity is the extrapolation
+  u* = 2uⁿ − uⁿ⁻¹ of the solved ones, the Giesekus term is linearised about c* = 2cⁿ − cⁿ⁻¹ —
+  after one BDF1 step from the start-up c = I. Each step is one linear solve (MUMPS).
+
+The Stokes solve sees τ_p = (η_p/λ)(c − I) of the current c as a known stress (``stokes_rhs``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from mpi4py import MPI
+
+import numpy as np
+import scipy.sparse as sp
+import ufl
+from dolfinx import fem
+from dolfinx.fem.petsc import assemble_matrix, assemble_vector
+from petsc4py import PETSc
+
+from bpf.core.blocks import petsc_aij
+from bpf.core.frame import Frame
+from bpf.core.pointeval import PointEvaluator
+from bpf.core.system import SolverError
+from bpf.fluids.base import strain_rate
+from bpf.fluids.viscoelastic import Viscoelastic
+
+#: (c_xx, c_xy, c_yy) · weights = the components' share of c:T (the off-diagonal counts twice)
+COMPONENT_WEIGHTS = np.array([1.0, 2.0, 1.0])
+#: Gauss points per boundary segment: the inflow weight max(−u·n, 0) is not a polynomial, so more
+#: than the 3 that would integrate the traces' products exactly
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
+
+
+def conformation_space(mesh) -> fem.FunctionSpace:
+    """Discontinuous Q1 with the three independent components of the symmetric c."""
+    return fem.functionspace(mesh, ("DG", 1, (3,)))
+
+
+def as_tensor(c) -> ufl.core.expr.Expr:
+    """The symmetric 2×2 tensor of the components (c_xx, c_xy, c_yy)."""
+    return ufl.as_matrix([[c[0], c[1]], [c[1], c[2]]])
+
+
+@dataclass(frozen=True)
+class EdgePoints:
+    """Quadrature points on one frame edge, their periodic images and the edge's outer normal."""
+
+    own: np.ndarray  # (n, 2)
+    image: np.ndarray  # (n, 2)
+    weights: np.ndarray  # (n,)
+    normal: np.ndarray  # (2,)
+
+
+def _gauss(breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a, b = breaks[:-1], breaks[1:]
+    half = 0.5 * (b - a)
+    x = (0.5 * (a + b))[:, None] + half[:, None] * _GAUSS_X[None, :]
+    return x.ravel(), (half[:, None] * _GAUSS_W[None, :]).ravel()
+
+
+def side_edges(frame: Frame, ny: int) -> list[EdgePoints]:
+    """Γ2 (x = L) and Γ4 (x = 0), each point's image the same height on the other side."""
+    L, H = frame.length, frame.height
+    y, w = _gauss(np.linspace(0.0, H, ny + 1))
+    right, left = np.stack([np.full_like(y, L), y], 1), np.stack([np.zeros_like(y), y], 1)
+    return [EdgePoints(right, left, w, np.array([1.0, 0.0])), EdgePoints(left, right, w, np.array([-1.0, 0.0]))]
+
+
+def sliding_edges(frame: Frame, nx: int, shift: float) -> list[EdgePoints]:
+    """Γ3 (y = H) and Γ1 (y = 0) on the common refinement of the top facets and the bottom facets
+    shifted by Δ: a point (x, H) has its exterior at ({x − Δ}*, 0), a point (x, 0) at ({x + Δ}*, H)."""
+    L, H = frame.length, frame.height
+    top = np.linspace(0.0, L, nx + 1)
+    breaks = np.unique(np.concatenate([top, np.mod(top + shift, L), [0.0, L]]))
+    breaks = breaks[np.concatenate([[True], np.diff(breaks) > 1e-12 * L])]
+    breaks[-1] = L
+    x, w = _gauss(breaks)
+    xb = np.mod(x - shift, L)
+    upper, lower = np.stack([x, np.full_like(x, H)], 1), np.stack([xb, np.zeros_like(xb)], 1)
+    return [EdgePoints(upper, lower, w, np.array([0.0, 1.0])), EdgePoints(lower, upper, w, np.array([0.0, -1.0]))]
+
+
+class Conformation:
+    """The conformation field of one frame mesh and its time stepping.
+
+    ``c`` is cᵏ, the field the Stokes solve of step k sees; ``advance`` makes cᵏ⁺¹ from the
+    velocity solved at step k.
+    """
+
+    def __init__(self, V: fem.FunctionSpace, frame: Frame, fluid: Viscoelastic, nx: int, ny: int,
+                 velocity_evaluator: PointEvaluator | None = None,
+                 source: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None):
+        """``source(x)``: a 2×2 tensor added to the right-hand side of the constitutive equation
+        (a manufactured solution's; none in a run)."""
+        mesh = V.mesh
+        self.comm: MPI.Comm = mesh.comm
+        self.frame, self.fluid, self.nx, self.ny = frame, fluid, int(nx), int(ny)
+        self.V = V
+        self.W = W = conformation_space(mesh)
+        self.c = fem.Function(W, name="conformation")
+        self.c_prev = fem.Function(W)
+        self._c_star = fem.Function(W)
+        self._w = fem.Function(V)  # the advecting velocity u*
+        self._u = fem.Function(V)  # a velocity the power form is evaluated at
+        self.u_prev: np.ndarray | None = None  # uᵏ⁻¹ (local array), None before the first step
+        self.steps_taken = 0
+        self.reset()
+        self._bdf = fem.Constant(mesh, np.zeros(3))  # (a0, a1, a2)/Δt of a0 cᵏ⁺¹ + a1 cᵏ + a2 cᵏ⁻¹
+        self._evaluate_c = PointEvaluator(W)
+        self._evaluate_u = velocity_evaluator or PointEvaluator(V)
+        self._sides = side_edges(frame, self.ny)
+        self._side_rows = [(self._evaluate_c.rows(e.own), self._evaluate_c.rows(e.image)) for e in self._sides]
+        n_local, n_global = (W.dofmap.index_map.size_local * 3, W.dofmap.index_map.size_global * 3)
+        self._layout = (n_local, n_global)
+
+        C, T = as_tensor(ufl.TrialFunction(W)), as_tensor(ufl.TestFunction(W))
+        w, n = self._w, ufl.FacetNormal(mesh)
+        grad_w = ufl.grad(w)
+        a0, a1, a2 = self._bdf[0], self._bdf[1], self._bdf[2]
+        c_n, c_nm1, c_star = as_tensor(self.c), as_tensor(self.c_prev), as_tensor(self._c_star)
+        convected = ufl.dot(ufl.grad(C), w) - grad_w * C - C * grad_w.T
+        F = ufl.inner(a0 * C + a1 * c_n + a2 * c_nm1 + convected + fluid.relaxation(C, c_star) / fluid.lam, T) * ufl.dx
+        un = ufl.dot(w("+"), n("+"))  # the inflow side of an interior facet gets |u·n| (c − c_ext)
+        jump = C("+") - C("-")
+        F += ufl.inner(jump, 0.5 * (abs(un) - un) * T("+") - 0.5 * (abs(un) + un) * T("-")) * ufl.dS
+        if source is not None:
+            F -= ufl.inner(source(ufl.SpatialCoordinate(mesh)), T) * ufl.dx(metadata={"quadrature_degree": 8})
+        self._a, self._L = fem.form(ufl.lhs(F)), fem.form(ufl.rhs(F))
+        self._A = assemble_matrix(self._a)
+        self._A.assemble()
+
+        v = ufl.TestFunction(V)
+        tau = fluid.polymer_stress(c_n)
+        self._stokes_rhs = fem.form(-ufl.inner(tau, strain_rate(v)) * ufl.dx)
+        self._mean = [fem.form(self.c[i] * ufl.dx) for i in range(3)]
+        self._power = fem.form(ufl.inner(tau, strain_rate(self._u)) * ufl.dx)
+
+        # GMRES with ILU(0) (block Jacobi–ILU on several ranks): the mass term 3/(2Δt) dominates an
+        # upwind DG matrix, so a few iterations reach round-off (``iterations`` counts them)
+        self._ksp = PETSc.KSP().create(self.comm)
+        self._ksp.setType("gmres")
+        self._ksp.setTolerances(rtol=1e-13, atol=1e-300, max_it=500)
+        self._ksp.getPC().setType("ilu" if self.comm.size == 1 else "bjacobi")
+        self.iterations = 0
+        self._x = self._A.createVecRight()
+        self._M: PETSc.Mat | None = None
+
+    def reset(self) -> None:
+        """Start-up from rest: c = I, no history."""
+        for f in (self.c, self.c_prev):
+            f.interpolate(lambda x: np.vstack([np.ones(x.shape[1]), np.zeros(x.shape[1]), np.ones(x.shape[1])]))
+        self.u_prev, self.steps_taken = None, 0
+
+    # ---- what the Stokes solve and the outputs need ------------------------------------------------
+
+    def stokes_rhs(self) -> np.ndarray:
+        """The owned entries of −∫ τ_p(cᵏ):D(v) dA, the polymer stress in the momentum equation."""
+        b = assemble_vector(self._stokes_rhs)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        n = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
+        out = b.array[:n].copy()
+        b.destroy()
+        return out
+
+    def mean_polymer_stress(self) -> np.ndarray:
+        """⟨τ_p⟩ = (1/|Ω|) ∫_Ω τ_p dA over the whole frame (inside the rings c stays near I)."""
+        m = [self.comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) / self.frame.area for f in self._mean]
+        return self.fluid.polymer_stress(np.array([[m[0], m[1]], [m[1], m[2]]]))
+
+    def polymer_power(self, u: fem.Function) -> float:
+        """∫ τ_p:D(u) dA, the polymer's share of the energy identity's stress power."""
+        self._u.x.array[:] = u.x.array
+        return self.comm.allreduce(fem.assemble_scalar(self._power), op=MPI.SUM)
+
+    # ---- time stepping ------------------------------------------------------------------------------
+
+    def advance(self, u: fem.Function, dt: float, shift: float) -> None:
+        """cᵏ → cᵏ⁺¹ with the velocity uᵏ solved on cᵏ; ``shift`` is Δ at tᵏ⁺¹ (the implicit
+        image of the sliding edges)."""
+        second = self.u_prev is not None
+        if second:
+            self._w.x.array[:] = 2 * u.x.array - self.u_prev
+            self._c_star.x.array[:] = 2 * self.c.x.array - self.c_prev.x.array
+            self._bdf.value = np.array([1.5, -2.0, 0.5]) / dt
+        else:
+            self._w.x.array[:] = u.x.array
+            self._c_star.x.array[:] = self.c.x.array
+            self._bdf.value = np.array([1.0, -1.0, 0.0]) / dt
+        A = self._A
+        A.zeroEntries()
+        assemble_matrix(A, self._a)
+        A.assemble()
+        B = self.boundary_block(shift)
+        if self._M is not None:
+            self._M.destroy()
+        self._M = A.copy()
+        self._M.axpy(1.0, B, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        B.destroy()
+        b = assemble_vector(self._L)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        self._ksp.setOperators(self._M)
+        self._ksp.solve(b, self._x)
+        reason = self._ksp.getConvergedReason()
+        self.iterations = self._ksp.getIterationNumber()
+        b.destroy()
+        if reason < 0:
+            raise SolverError(f"the conformation solve did not converge (PETSc KSP reason {reason} after "
+                              f"{self.iterations} GMRES iterations); a smaller time step makes it easier")
+        n = self._layout[0]
+        self.c_prev.x.array[:] = self.c.x.array
+        self.c.x.array[:n] = self._x.array_r[:n]
+        self.c.x.scatter_forward()
+        self.u_prev = u.x.array.copy()
+        self.steps_taken += 1
+
+    def boundary_block(self, shift: float) -> PETSc.Mat:
+        """The frame edges' inflow terms Σ ∫ |u*·n| (c − c_ext):T over Γ1..Γ4 (distributed AIJ)."""
+        edges = list(zip(self._sides, self._side_rows))
+        for e in sliding_edges(self.frame, self.nx, shift):
+            edges.append((e, (self._evaluate_c.rows(e.own), self._evaluate_c.rows(e.image))))
+        rows, cols, vals = [], [], []
+        for edge, (own, image) in edges:
+            un = self._evaluate_u.values(edge.own, self._w) @ edge.normal
+            inflow = edge.weights * np.maximum(-un, 0.0)
+            keep = inflow > 0
+            if not np.any(keep):
+                continue
+            a = inflow[keep]
+            phi, nodes = own.values[keep], own.nodes[keep]
+            psi, image_nodes = image.values[keep], image.nodes[keep]
+            for basis, col_nodes, sign in ((phi, nodes, 1.0), (psi, image_nodes, -1.0)):
+                v = sign * a[:, None, None] * phi[:, :, None] * basis[:, None, :]  # (q, i, j)
+                r = np.broadcast_to(nodes[:, :, None], v.shape)
+                c = np.broadcast_to(col_nodes[:, None, :], v.shape)
+                for comp in range(3):
+                    rows.append(3 * r.ravel() + comp)
+                    cols.append(3 * c.ravel() + comp)
+                    vals.append(COMPONENT_WEIGHTS[comp] * v.ravel())
+        n = self._layout[1]
+        if rows:
+            M = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        else:
+            M = sp.csr_matrix((n, n))
+        M.sum_duplicates()
+        return petsc_aij(M, self._layout, self._layout, self.comm)
+
+    # ---- checkpoint ---------------------------------------------------------------------------------
+
+    def to_arrays(self, prefix: str = "conformation") -> dict[str, np.ndarray]:
+        """cᵏ, cᵏ⁻¹ and uᵏ⁻¹ per original cell (partition independent; gathered on every rank)."""
+        out = {f"{prefix}_c": cell_values(self.c), f"{prefix}_c_prev": cell_values(self.c_prev),
+               f"{prefix}_steps": np.array(self.steps_taken)}
+        if self.u_prev is not None:
+            self._u.x.array[:] = self.u_prev
+            out[f"{prefix}_u_prev"] = cell_values(self._u)
+        return out
+
+    def from_arrays(self, data, prefix: str = "conformation") -> None:
+        set_cell_values(self.c, data[f"{prefix}_c"])
+        set_cell_values(self.c_prev, data[f"{prefix}_c_prev"])
+        self.steps_taken = int(data[f"{prefix}_steps"])
+        self.u_prev = None
+        if f"{prefix}_u_prev" in data:
+            set_cell_values(self._u, data[f"{prefix}_u_prev"])
+            self.u_prev = self._u.x.array.copy()
+
+    def destroy(self) -> None:
+        self._ksp.destroy()
+        if self._M is not None:
+            self._M.destroy()
+        self._A.destroy()
+        self._x.destroy()
+
+
+def _cell_coordinates(f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Owned cells' original indices, their dofs (local) and the dofs' coordinates."""
+    space = f.function_space
+    mesh = space.mesh
+    n = mesh.topology.index_map(mesh.topology.dim).size_local
+    original = np.asarray(mesh.topology.original_cell_index[:n], dtype=np.int64)
+    dofs = space.dofmap.list[:n]
+    xyz = space.tabulate_dof_coordinates()[:, :2]
+    return original, dofs, xyz[dofs]
+
+
+def cell_values(f: fem.Function) -> np.ndarray:
+    """(cells, dofs per cell, 2 + block size): each dof's coordinates and values, by original cell
+    index, gathered on every rank (a checkpoint that a different number of ranks can read)."""
+    original, dofs, xy = _cell_coordinates(f)
+    bs = f.function_space.dofmap.index_map_bs
+    values = f.x.array.reshape(-1, bs)[dofs]
+    local = np.concatenate([xy, values], axis=2)
+    parts = f.function_space.mesh.comm.allgather((original, local))
+    total = sum(len(p[0]) for p in parts)
+    out = np.empty((total,) + local.shape[1:])
+    for idx, v in parts:
+        out[idx] = v
+    return out
+
+
+def set_cell_values(f: fem.Function, data: np.ndarray) -> None:
+    """Set f from ``cell_values`` output, matching each cell's dofs by their coordinates."""
+    original, dofs, xy = _cell_coordinates(f)
+    stored = np.asarray(data)[original]  # (n, k, 2 + bs)
+    d = np.linalg.norm(xy[:, :, None, :] - stored[:, None, :, :2], axis=3)
+    match = np.argmin(d, axis=2)
+    if len(d) and np.max(np.take_along_axis(d, match[:, :, None], 2)) > 1e-8 * (1 + np.max(np.abs(xy))):
+        raise ValueError("the checkpoint's conformation field does not match this mesh")
+    bs = f.function_space.dofmap.index_map_bs
+    arr = f.x.array.reshape(-1, bs)
+    arr[dofs] = np.take_along_axis(stored[:, :, 2:], match[:, :, None], 1)
+    f.x.scatter_forward()

@@ -1,0 +1,229 @@
+"""Viscoelastic fluids (bpf.fluids.viscoelastic, bpf.core.conformation): start-up of simple shear
+against the Oldroyd-B solution (exact in space, second order in time), Giesekus steady shear
+against its closed form, the polymer stress in the multiplier bulk stress, the energy identity,
+a manufactured solution of the coupled system, the slowing of a disk, restart and the errors."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from conftest import COMM, l2_norm
+from bpf.app.case import CaseError, validate
+from bpf.app.io import read_series
+from bpf.app.simulation import Simulation
+from bpf.constraints.rigid import RingBlocks
+from bpf.core.conformation import Conformation, as_tensor
+from bpf.core.frame import Frame
+from bpf.core.problem import FrameProblem
+from bpf.fluids import fluid_from_parameters
+from bpf.fluids.viscoelastic import Giesekus, OldroydB, oldroyd_b_startup
+from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.verification.manufactured import Manufactured
+
+OLDROYD_B = {"model": "oldroyd_b", "solvent_viscosity": 0.4, "polymer_viscosity": 0.7, "relaxation_time": 0.8}
+GIESEKUS = {"model": "giesekus", "solvent_viscosity": 0.5, "polymer_viscosity": 0.5, "relaxation_time": 1.0,
+            "mobility": 0.2}
+PARTICLES = [{"center": [0.3, 0.93], "semi_axes": [0.2, 0.08], "theta": 0.4},  # across the sliding edge
+             {"center": [0.75, 0.4], "semi_axes": [0.13, 0.13]}]
+
+
+def case(fluid: dict, particles: list[dict] = (), nx: int = 4, ny: int | None = None, frame=(1.0, 1.0, 1.0),
+         dt: float = 0.05, t_end: float = 1.0, **sections) -> dict:
+    raw = {"frame": {"length": frame[0], "height": frame[1], "shear_rate": frame[2]},
+           "fluid": dict(fluid), "mesh": {"nx": nx, "ny": ny or nx}, "time": {"dt": dt, "t_end": t_end},
+           "particle": [dict(p) for p in particles], "accuracy": {"two_grid": False}}
+    raw.update(sections)
+    return validate(raw)
+
+
+def run(c: dict, out) -> dict[str, np.ndarray]:
+    Simulation(c, COMM).run(out, progress=False)
+    return COMM.bcast(read_series(out / "bulk.csv") if COMM.rank == 0 else None)
+
+
+@pytest.fixture
+def shared(tmp_path) -> Path:
+    """Rank 0's temporary folder on every rank (a run's files are rank 0's; a restart reads them)."""
+    return Path(COMM.bcast(str(tmp_path)))
+
+
+@pytest.mark.parametrize("frame", [(1.3, 0.9, 1.7), (0.7, 1.6, -0.6)])
+def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame):
+    """Start-up of simple shear in the empty frame (any L, H, γ̇; the shift sweeps the sliding edge):
+    σ_xy(t) = [η_s + η_p(1 − e^{−t/λ})]γ̇ and N1(t) = 2η_pλγ̇²[1 − (1 + t/λ)e^{−t/λ}]. The
+    conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
+    error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
+    solvent's η_s γ̇ to round-off."""
+    fluid = fluid_from_parameters(OLDROYD_B)
+    gdot = frame[2]
+    errors = []
+    for dt in (0.02, 0.01, 0.005):
+        bulk = run(case(OLDROYD_B, nx=5, ny=3, frame=frame, dt=dt, t_end=0.8), shared / f"dt{dt}")
+        sxy, n1 = oldroyd_b_startup(fluid, gdot, bulk["t"])
+        scale = fluid.eta_p * abs(gdot)
+        errors.append([np.max(np.abs(bulk["sigma_xy"] - sxy)) / scale,
+                       np.max(np.abs(bulk["n1"] - n1)) / (scale * fluid.lam * abs(gdot))])
+        assert np.max(np.abs(bulk["sigma_xy"] - fluid.eta_s * gdot - bulk["sigma_xy_polymer"])) < 1e-11 * scale
+        assert np.max(np.abs(bulk["n1"] - bulk["n1_polymer"])) < 1e-11 * scale
+        assert np.max(np.abs(bulk["energy_residual"])) < 1e-10
+    e = np.array(errors)
+    orders = np.log2(e[:-1] / e[1:])
+    assert np.all(orders[-1] > 1.9), (e, orders)  # measured 1.92–1.97 (Δt³ terms still show)
+    assert np.all(e[-1] < 1e-4), e
+
+
+def test_giesekus_steady_shear_matches_the_closed_form(shared):
+    """The steady state of start-up is the analytic Giesekus shear flow: the closed form gives the
+    literature values at α = 0.2, Wi = 1 and solves the algebraic equations at other α, Wi; bpf's
+    ⟨τ_p⟩ and ⟨σ_xy⟩ reach it (the steady state of the BDF2 scheme is the exact one)."""
+    g = Giesekus(0.5, 0.5, 1.0, 0.2)
+    assert g.steady_shear(1.0) == pytest.approx([2.11888, 0.73929, 0.88819], abs=5e-6)  # the issue's table
+    for alpha, wi in ((0.3, 3.0), (0.05, 0.4), (0.5, 2.0), (0.2, -1.5)):
+        c = Giesekus(1.0, 1.0, 1.0, alpha).steady_shear(wi)
+        C = np.array([[c[0], c[1]], [c[1], c[2]]])
+        L = np.array([[0.0, wi], [0.0, 0.0]])
+        residual = -(L @ C + C @ L.T) + (C - np.eye(2)) + alpha * (C - np.eye(2)) @ (C - np.eye(2))
+        assert np.max(np.abs(residual)) < 1e-12, (alpha, wi, residual)
+    bulk = run(case(GIESEKUS, nx=4, frame=(1.2, 0.8, 1.0), dt=0.1, t_end=30.0), shared / "g")
+    c = g.steady_shear(1.0)
+    assert bulk["sigma_xy_polymer"][-1] == pytest.approx(g.modulus * c[1], rel=1e-9)
+    assert bulk["n1_polymer"][-1] == pytest.approx(g.modulus * (c[0] - c[2]), rel=1e-9)
+    assert bulk["sigma_xy"][-1] == pytest.approx(g.viscosity(1.0) * 1.0, rel=1e-9)
+
+
+def _rings(frame: Frame, shift: float, h: float) -> RingBlocks:
+    shapes = [Ellipse(*p["semi_axes"]) for p in PARTICLES]
+    X = np.array([p["center"] for p in PARTICLES])
+    arms = [e.boundary_offsets(p.get("theta", 0.0), collocation_count(e, h)) for e, p in zip(shapes, PARTICLES)]
+    return RingBlocks.build(frame, shift, X, arms)
+
+
+def test_multiplier_and_volume_routes_to_the_bulk_stress_agree():
+    """For any conformation field, with rigid rings across the sliding edge: the multipliers' ⟨σ⟩
+    on the frame edges (eq. 24 and companions) equals the volume route (1/|Ω|)[∫_Ω (2η_s D − pI
+    + τ_p) dA + Σ_k x_k ⊗ λ_k] (the frame integral plus the rings' stresslet), to round-off. It
+    holds because τ_p enters the momentum equation consistently (eq. 15 tested with v = x_i e_j)."""
+    fluid = OldroydB(0.4, 0.7, 0.8)
+    frame = Frame(1.0, 1.0, 1.0, fluid.viscosity(1.0))
+    pb = FrameProblem(COMM, frame, 12, 12, fluid=fluid.solvent)
+    conf = Conformation(pb.V, frame, fluid, 12, 12, pb.evaluator)
+    rng = np.random.default_rng(3)
+    conf.c.interpolate(lambda x: np.vstack([1 + 0.5 * np.sin(2 * np.pi * x[0]), 0.3 + 0.2 * x[1], 1 + x[0] * x[1]]))
+    conf.c.x.array[:] += 0.4 * rng.standard_normal(conf.c.x.array.shape)  # a rough part too
+    conf.c.x.scatter_forward()  # (the owners' values on the ghosts)
+    shift = 0.37
+    rings = _rings(frame, shift, pb.h)
+    s = pb.solve(shift, rings, force=conf.stokes_rhs())
+    tau = as_tensor(conf.c)
+    sigma = 2 * fluid.eta_s * ufl.sym(ufl.grad(s.u)) - s.p * ufl.Identity(2) + fluid.polymer_stress(tau)
+    volume = np.array([[COMM.allreduce(fem.assemble_scalar(fem.form(sigma[i, j] * ufl.dx)), op=MPI.SUM)
+                        for j in range(2)] for i in range(2)])
+    physical = rings.mapped + rings.offsets
+    volume += physical.T @ s.multipliers["ring"].reshape(-1, 2)
+    volume /= frame.area
+    assert np.max(np.abs(conf.mean_polymer_stress())) > 0.05  # a polymer stress that matters
+    assert np.max(np.abs(s.stress.tensor - volume)) < 1e-11 * np.max(np.abs(volume)), (s.stress.tensor, volume)
+
+
+def test_energy_identity_and_symmetry_with_particles_across_the_edge(shared):
+    """With a disk and an ellipse across the sliding edge, every row: ⟨σ_xy⟩γ̇|Ω| = ∫ 2η_s D:D +
+    ∫ τ_p:D (the `dissipation` column is this stress power), and ⟨σ_xy⟩ = ⟨σ_yx⟩; N1 > 0 grows."""
+    for fluid in (OLDROYD_B, GIESEKUS):
+        bulk = run(case(fluid, PARTICLES, nx=12, dt=0.05, t_end=0.5), shared / fluid["model"])
+        assert np.max(np.abs(bulk["energy_residual"])) < 1e-9
+        assert np.max(np.abs(bulk["sigma_xy"] - bulk["sigma_yx"])) < 1e-9
+        assert bulk["n1_polymer"][0] == 0.0 and np.all(np.diff(bulk["n1_polymer"]) > 0)
+
+
+def test_manufactured_coupled_solution_converges():
+    """A Lees–Edwards-periodic (u, p, c) at shift 0.413 with the sources that make it an exact
+    steady solution of the coupled Giesekus system, reached by time stepping at a fixed shift:
+    ‖u − u_h‖ = O(h³), ‖c − c_h‖ = O(h²) (DG Q1), ‖p − p_h‖ → O(h²) (the pressure carries the
+    error of τ_p). Measured on 6..48 (scripts/viscoelastic_convergence.py): orders 2.9, 1.87, 1.74."""
+    fluid = Giesekus(0.6, 0.8, 0.1, 0.3)
+    frame = Frame(1.5, 1.0, 0.8, fluid.viscosity(0.8))
+    shift = 0.413
+    m = Manufactured(frame, shift, amplitude=0.05, fluid=fluid)
+    errors = []
+    for n in (6, 12, 24):
+        pb = FrameProblem(COMM, frame, 3 * n // 2, n, body_force=m.body_force, fluid=fluid.solvent)
+        conf = Conformation(pb.V, frame, fluid, 3 * n // 2, n, pb.evaluator, source=m.conformation_source)
+        for _ in range(300):
+            s = pb.solve(shift, force=conf.stokes_rhs())
+            old = conf.c.x.array.copy()
+            conf.advance(s.u, 0.05, shift)
+            if COMM.allreduce(float(np.max(np.abs(conf.c.x.array - old))), op=max) < 1e-12:
+                break
+        else:
+            raise AssertionError("no steady state")
+        x = ufl.SpatialCoordinate(pb.mesh)
+        errors.append([l2_norm(s.u - m.velocity(x), pb.mesh), l2_norm(as_tensor(conf.c) - m.conformation(x), pb.mesh),
+                       l2_norm(s.p - m.pressure(x), pb.mesh)])
+    e = np.array(errors)
+    orders = np.log2(e[:-1] / e[1:])
+    assert orders[-1, 0] > 2.7 and orders[-1, 1] > 1.75 and orders[-1, 2] > 1.5, orders
+
+
+def test_disk_rotates_slower_in_oldroyd_b(shared):
+    """A freely suspended disk at the frame centre: Newtonian (η = η_s + η_p) |ω| against
+    Oldroyd-B at Wi = 0.5 on the same mesh, averaged over 3λ after 5λ: the polymer slows it by far
+    more than the lattice fluctuation of ω (about ±0.002 at nx = 16)."""
+    disk = [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}]
+    ob = dict(OLDROYD_B, solvent_viscosity=0.5, polymer_viscosity=0.5, relaxation_time=0.5)
+    means = {}
+    for name, fluid in (("newtonian", {"model": "newtonian", "viscosity": 1.0}), ("oldroyd_b", ob)):
+        out = shared / name
+        Simulation(case(fluid, disk, nx=16, dt=0.05, t_end=4.0), COMM).run(out, progress=False)
+        p = read_series(out / "particles.csv")
+        window = p["t"] >= 2.5 - 1e-9
+        means[name] = float(np.mean(np.abs(p["omega"][window])))
+        assert np.max(np.abs(p["u"])) < 1e-8 and np.max(np.abs(p["v"])) < 1e-8  # a centred disk stays put
+    assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
+
+
+def test_restart_continues_the_conformation_exactly(shared):
+    """A run stopped at step 4 and restarted from its checkpoint reproduces the uninterrupted run:
+    the checkpoint holds c, its previous step and the previous velocity (by original cell)."""
+    full = case(OLDROYD_B, PARTICLES, nx=8, dt=0.05, t_end=0.4, output={"checkpoint_every": 1})
+    Simulation(full, COMM).run(shared / "full", progress=False)
+    Simulation(dict(full, time={"dt": 0.05, "t_end": 0.2}), COMM).run(shared / "cut", progress=False)
+    Simulation(full, COMM).run(shared / "cut", progress=False, restart=True)
+    for name in ("bulk.csv", "particles.csv"):
+        a, b = read_series(shared / "full" / name), read_series(shared / "cut" / name)
+        assert np.array_equal(a["step"], b["step"])
+        for column in a:
+            assert np.allclose(a[column], b[column], rtol=1e-10, atol=1e-10, equal_nan=True), (name, column)
+
+
+def test_two_grid_error_bars_carry_their_own_conformation(shared):
+    """With the two-grid estimate each mesh evolves its own c: the coarse mesh is solved every step
+    and the error bars are finite and below the quantities."""
+    c = case(OLDROYD_B, PARTICLES, nx=12, dt=0.05, t_end=0.25, accuracy={"two_grid": True, "estimate_every": 4})
+    sim = Simulation(c, COMM)
+    sim.run(shared / "tg", progress=False)
+    bulk = read_series(shared / "tg" / "bulk.csv")
+    assert sim.coarse_conformation is not None and sim.coarse_conformation.steps_taken == 5
+    assert np.all(np.isfinite(bulk["sigma_xy_error"])) and np.all(bulk["sigma_xy_error"] > 0)
+    assert np.all(bulk["sigma_xy_error"] < 0.2 * np.abs(bulk["sigma_xy"]))
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"mobility": 0.2}, "unknown key fluid.mobility for model = 'oldroyd_b' (it belongs to model = 'giesekus')"),
+    ({"relaxation_time": -1.0}, "fluid.relaxation_time must be positive"),
+    ({"model": "giesekus"}, "missing fluid.mobility"),
+    ({"model": "giesekus", "mobility": 1.0}, "fluid.mobility must lie in (0, 1)"),
+    ({"polymer_viscosity": 0.0}, "fluid.polymer_viscosity must be positive"),
+])
+def test_bad_viscoelastic_tables_are_named(change, message):
+    raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "mesh": {"nx": 4, "ny": 4},
+           "time": {"dt": 0.1, "t_end": 0.1}, "fluid": dict(copy.deepcopy(OLDROYD_B), **change)}
+    with pytest.raises(CaseError) as err:
+        validate(raw)
+    assert message in str(err.value)
