@@ -54,18 +54,19 @@ def shared(tmp_path) -> Path:
     return Path(COMM.bcast(str(tmp_path)))
 
 
-@pytest.mark.parametrize("frame", [(1.3, 0.9, 1.7), (0.7, 1.6, -0.6)])
-def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame):
+@pytest.mark.parametrize("frame, log", [((1.3, 0.9, 1.7), False), ((0.7, 1.6, -0.6), False), ((1.3, 0.9, 1.7), True)])
+def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame, log):
     """Start-up of simple shear in the empty frame (any L, H, γ̇; the shift sweeps the sliding edge):
     σ_xy(t) = [η_s + η_p(1 − e^{−t/λ})]γ̇ and N1(t) = 2η_pλγ̇²[1 − (1 + t/λ)e^{−t/λ}]. The
     conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
     error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
-    solvent's η_s γ̇ to round-off."""
+    solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too)."""
     fluid = fluid_from_parameters(OLDROYD_B)
     gdot = frame[2]
     errors = []
     for dt in (0.02, 0.01, 0.005):
-        bulk = run(case(OLDROYD_B, nx=5, ny=3, frame=frame, dt=dt, t_end=0.8), shared / f"dt{dt}")
+        bulk = run(case(OLDROYD_B, nx=5, ny=3, frame=frame, dt=dt, t_end=0.8, solver={"log_conformation": log}),
+                   shared / f"dt{dt}")
         sxy, n1 = oldroyd_b_startup(fluid, gdot, bulk["t"])
         scale = fluid.eta_p * abs(gdot)
         errors.append([np.max(np.abs(bulk["sigma_xy"] - sxy)) / scale,
@@ -79,7 +80,8 @@ def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, fr
     assert np.all(e[-1] < 1e-4), e
 
 
-def test_giesekus_steady_shear_matches_the_closed_form(shared):
+@pytest.mark.parametrize("log", [False, True])
+def test_giesekus_steady_shear_matches_the_closed_form(shared, log):
     """The steady state of start-up is the analytic Giesekus shear flow: the closed form gives the
     literature values at α = 0.2, Wi = 1 and solves the algebraic equations at other α, Wi; bpf's
     ⟨τ_p⟩ and ⟨σ_xy⟩ reach it (the steady state of the BDF2 scheme is the exact one)."""
@@ -91,7 +93,8 @@ def test_giesekus_steady_shear_matches_the_closed_form(shared):
         L = np.array([[0.0, wi], [0.0, 0.0]])
         residual = -(L @ C + C @ L.T) + (C - np.eye(2)) + alpha * (C - np.eye(2)) @ (C - np.eye(2))
         assert np.max(np.abs(residual)) < 1e-12, (alpha, wi, residual)
-    bulk = run(case(GIESEKUS, nx=4, frame=(1.2, 0.8, 1.0), dt=0.1, t_end=30.0), shared / "g")
+    bulk = run(case(GIESEKUS, nx=4, frame=(1.2, 0.8, 1.0), dt=0.1, t_end=30.0, solver={"log_conformation": log}),
+               shared / "g")
     c = g.steady_shear(1.0)
     assert bulk["sigma_xy_polymer"][-1] == pytest.approx(g.modulus * c[1], rel=1e-9)
     assert bulk["n1_polymer"][-1] == pytest.approx(g.modulus * (c[0] - c[2]), rel=1e-9)
@@ -186,6 +189,26 @@ def test_disk_rotates_slower_in_oldroyd_b(shared):
         means[name] = float(np.mean(np.abs(p["omega"][window])))
         assert np.max(np.abs(p["u"])) < 1e-8 and np.max(np.abs(p["v"])) < 1e-8  # a centred disk stays put
     assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
+
+
+def test_log_conformation_agrees_with_the_conformation(shared):
+    """A disk at Wi = 0.5 from rest: evolving ψ = log c (explicit stretching and relaxation) and c
+    itself (implicit) are two second-order schemes of one equation; their N1 differ by O(Δt²)
+    (measured 4.9e-4, 1.1e-4, 1.3e-5 at Δt = 0.02, 0.01, 0.005, nx = 16) and ω by the spatial
+    difference of the two DG fields (< 1e-4)."""
+    disk = [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}]
+    ob = dict(OLDROYD_B, relaxation_time=0.5)
+    gaps = []
+    for dt in (0.02, 0.01):
+        end = {}
+        for log in (False, True):
+            out = shared / f"{dt}_{log}"
+            Simulation(case(ob, disk, nx=16, dt=dt, t_end=0.5, solver={"log_conformation": log}), COMM).run(out, progress=False)
+            b, p = read_series(out / "bulk.csv"), read_series(out / "particles.csv")
+            end[log] = (b["n1"][-1], p["omega"][-1])
+        gaps.append(np.abs(np.subtract(end[True], end[False])))
+        assert gaps[-1][1] < 2e-4 * abs(end[False][1]), (dt, end)
+    assert gaps[1][0] < gaps[0][0] / 3 and gaps[1][0] < 1e-3 * end[False][0], gaps
 
 
 def test_restart_continues_the_conformation_exactly(shared):

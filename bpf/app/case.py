@@ -52,6 +52,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "fluid_iteration": (str, "newton", "iteration of a nonlinear [fluid] law: newton or picard (bpf.core.nonlinear)"),
         "fluid_tolerance": (float, 1e-9, "the fluid iteration stops when max|Δu| <= this × max(|γ̇|H, max|u|)"),
         "fluid_max_iterations": (int, 50, "fluid iterations per solve before the run stops with an error"),
+        "log_conformation": (bool, False, "a viscoelastic [fluid]: evolve ψ = log c (Fattal & Kupferman), "
+                                          "positive definite at any Weissenberg number, instead of c itself"),
     },
     "collocation": {
         "spacing": (float, 0.5, "collocation point spacing along particle boundaries, in element sizes (0.5: two points per element, the wall model's continuous-wall limit)"),

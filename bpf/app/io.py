@@ -90,11 +90,11 @@ class FieldWriter:
 
     VTX cannot write the DPC pressure directly, so pressure and shear rate are interpolated into
     discontinuous Q1 first. A viscoelastic run adds the conformation c (components xx, xy, yy, in
-    its own discontinuous Q1 space) and its trace.
+    its own discontinuous Q1 space; e^ψ of a log-conformation run) and its trace.
     """
 
-    def __init__(self, folder: Path, V: fem.FunctionSpace, Q: fem.FunctionSpace,
-                 conformation: fem.FunctionSpace | None = None):
+    def __init__(self, folder: Path, V: fem.FunctionSpace, Q: fem.FunctionSpace, conformation=None):
+        """``conformation``: the run's bpf.core.conformation.Conformation, if viscoelastic."""
         mesh = V.mesh
         W = fem.functionspace(mesh, ("DG", 1))
         self.u_out = fem.Function(V, name="velocity")
@@ -110,21 +110,26 @@ class FieldWriter:
         self._wp = io.VTXWriter(comm, str(folder / "pressure_shear_rate.bp"), [self.p_out, self.rate], engine="BP4")
         self._wc = None
         if conformation is not None:
-            self.c_out = fem.Function(conformation, name="conformation")
+            import ufl
+
+            c = conformation.tensor
+            self.c_out = fem.Function(conformation.W, name="conformation")
             self.trace = fem.Function(W, name="conformation_trace")
-            self._trace_expr = fem.Expression(self.c_out[0] + self.c_out[2], points)
+            self._c_expr = fem.Expression(ufl.as_vector((c[0, 0], c[0, 1], c[1, 1])),
+                                          conformation.W.element.interpolation_points())
+            self._trace_expr = fem.Expression(ufl.tr(c), points)
             self._wc = io.VTXWriter(comm, str(folder / "conformation.bp"), [self.c_out, self.trace], engine="BP4")
 
-    def write(self, t: float, u: fem.Function, p: fem.Function, conformation=None) -> None:
-        """The fields at time t (``conformation``: a bpf.core.conformation.Conformation)."""
+    def write(self, t: float, u: fem.Function, p: fem.Function) -> None:
+        """The fields at time t (the conformation's is its current state)."""
         self.u_out.x.array[:] = u.x.array
         self._p.x.array[:] = p.x.array
         self.p_out.interpolate(self._p_expr)
         self.rate.interpolate(self._rate_expr)
         self._wu.write(t)
         self._wp.write(t)
-        if self._wc is not None and conformation is not None:
-            self.c_out.x.array[:] = conformation.c.x.array
+        if self._wc is not None:
+            self.c_out.interpolate(self._c_expr)
             self.trace.interpolate(self._trace_expr)
             self._wc.write(t)
 

@@ -198,12 +198,10 @@ class RunOutputs:
         fields = None
         if every:
             folder = out / ("fields" if resume is None else f"fields_from_step_{resume}")
-            conformation = sim.conformation.W if sim.conformation is not None else None
-            fields = FieldWriter(folder, sim.problem.V, sim.problem.Q, conformation)
+            fields = FieldWriter(folder, sim.problem.V, sim.problem.Q, sim.conformation)
         return cls(bulk, parts, fields, every, sim.frame.area, sim.frame.shear_rate)
 
-    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float,
-              conformation: Conformation | None = None) -> None:
+    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float) -> None:
         """The rows of step k (and its fields every ``fields_every`` steps)."""
         st, diss = sol.stress, sol.dissipation
         power = st.sigma_xy * self.shear_rate * self.area + sol.contact_power
@@ -217,7 +215,7 @@ class RunOutputs:
             self.particles.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0], rig[i, 1],
                                    rig[i, 2], state.crossings[i], sol.omega_error[i]] for i in range(len(rig))])
         if self.fields is not None and k % self.fields_every == 0:
-            self.fields.write(t, sol.u, sol.p, conformation)
+            self.fields.write(t, sol.u, sol.p)
 
     def close(self) -> None:
         for f in (self.bulk, self.particles, self.fields):
@@ -252,10 +250,12 @@ class Simulation:
         # so the coarse mesh of the two-grid estimate is solved every step
         self.conformation = self.coarse_conformation = None
         if viscoelastic:
-            self.conformation = Conformation(self.problem.V, self.frame, self.fluid, nx, ny, self.problem.evaluator)
+            log = s["log_conformation"]
+            self.conformation = Conformation(self.problem.V, self.frame, self.fluid, nx, ny, self.problem.evaluator,
+                                             log=log)
             if self.coarse is not None:
                 self.coarse_conformation = Conformation(self.coarse.V, self.frame, self.fluid, nx // 2, ny // 2,
-                                                        self.coarse.evaluator)
+                                                        self.coarse.evaluator, log=log)
         self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
         self.dt = case["time"]["dt"]
         self.steps = int(round(case["time"]["t_end"] / self.dt))
@@ -399,7 +399,7 @@ class Simulation:
                     if k % ck_every == 0 or k == start:
                         self._checkpoint(checkpoint, *good)
                     sol = self.solve(t, estimate=k % est_every == 0)
-                    outputs.write(k, t, sol, state, self.check_overlap(t), self.conformation)
+                    outputs.write(k, t, sol, state, self.check_overlap(t))
                     written = k
                     self.step_clock.append(time.perf_counter())
                     if bar:

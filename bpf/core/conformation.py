@@ -19,6 +19,15 @@ Discretisation (the variational-form module of bpf.fluids.viscoelastic):
   after one BDF1 step from the start-up c = I. Each step is one linear solve (MUMPS).
 
 The Stokes solve sees τ_p = (η_p/λ)(c − I) of the current c as a known stress (``stokes_rhs``).
+
+``log = True`` evolves ψ = log c instead (Fattal & Kupferman 2004; Hulsen, Fattal & Kupferman 2005):
+
+      ∂ψ/∂t + u·∇ψ = (Ωψ − ψΩ) + 2B + (1/λ) f(c) c⁻¹,
+
+with the decomposition ∇u = Ω + B + N c⁻¹ in the eigenbasis of c (``log_rate``). The upwind DG
+advection and its frame couplings are the same; the right-hand side is explicit at the
+extrapolations ψ* and u* (semi-implicit BDF2, still second order), and c = e^ψ stays positive
+definite by construction, which keeps high Weissenberg numbers stable.
 """
 
 from __future__ import annotations
@@ -57,6 +66,44 @@ def conformation_space(mesh) -> fem.FunctionSpace:
 def as_tensor(c) -> ufl.core.expr.Expr:
     """The symmetric 2×2 tensor of the components (c_xx, c_xy, c_yy)."""
     return ufl.as_matrix([[c[0], c[1]], [c[1], c[2]]])
+
+
+def eigen(psi) -> tuple:
+    """Eigenvalues μ1 ≥ μ2 and unit eigenvectors n1, n2 of a symmetric 2×2 UFL tensor (closed form)."""
+    a, b, d = psi[0, 0], psi[0, 1], psi[1, 1]
+    r = ufl.sqrt(((a - d) / 2) ** 2 + b ** 2)
+    theta = ufl.atan2(2 * b, a - d) / 2
+    n1 = ufl.as_vector((ufl.cos(theta), ufl.sin(theta)))
+    n2 = ufl.as_vector((-ufl.sin(theta), ufl.cos(theta)))
+    return (a + d) / 2 + r, (a + d) / 2 - r, n1, n2
+
+
+def exp_tensor(psi) -> ufl.core.expr.Expr:
+    """c = e^ψ of a symmetric 2×2 UFL tensor."""
+    mu1, mu2, n1, n2 = eigen(psi)
+    return ufl.exp(mu1) * ufl.outer(n1, n1) + ufl.exp(mu2) * ufl.outer(n2, n2)
+
+
+def _phi(delta):
+    """Δ/(e^Δ − 1), smooth through Δ = 0 (its series below 1e-4)."""
+    return ufl.conditional(ufl.lt(delta, 1e-4), 1 - delta / 2 + delta ** 2 / 12,
+                           delta / (ufl.exp(ufl.max_value(delta, 1e-4)) - 1))
+
+
+def log_rate(psi, grad_u, fluid: Viscoelastic) -> ufl.core.expr.Expr:
+    """(Ωψ − ψΩ) + 2B + (1/λ) f(c) c⁻¹ of the log-conformation equation, in the eigenbasis n1, n2
+    of ψ with m_ij = n_i·∇u n_j. B = Σ m_ii n_i n_i; the commutator's off-diagonal entry is
+    ω(μ2 − μ1) = (m12 + e^Δ m21) Δ/(e^Δ − 1), Δ = μ1 − μ2, written so that it is finite for equal
+    eigenvalues (where Ωψ − ψΩ + 2B = 2D, as it must at c ∝ I)."""
+    mu1, mu2, n1, n2 = eigen(psi)
+    m11, m12 = ufl.dot(n1, grad_u * n1), ufl.dot(n1, grad_u * n2)
+    m21, m22 = ufl.dot(n2, grad_u * n1), ufl.dot(n2, grad_u * n2)
+    delta = mu1 - mu2
+    phi = _phi(delta)
+    off = m12 * phi + m21 * (phi + delta)  # e^Δ φ(Δ) = φ(Δ) + Δ
+    d1 = 2 * m11 + fluid.relaxation_eigen(mu1) / fluid.lam
+    d2 = 2 * m22 + fluid.relaxation_eigen(mu2) / fluid.lam
+    return d1 * ufl.outer(n1, n1) + d2 * ufl.outer(n2, n2) + off * (ufl.outer(n1, n2) + ufl.outer(n2, n1))
 
 
 @dataclass(frozen=True)
@@ -107,15 +154,18 @@ class Conformation:
 
     def __init__(self, V: fem.FunctionSpace, frame: Frame, fluid: Viscoelastic, nx: int, ny: int,
                  velocity_evaluator: PointEvaluator | None = None,
-                 source: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None):
+                 source: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None,
+                 log: bool = False):
         """``source(x)``: a 2×2 tensor added to the right-hand side of the constitutive equation
-        (a manufactured solution's; none in a run)."""
+        (a manufactured solution's; none in a run). ``log``: evolve ψ = log c (the field ``c``
+        then holds ψ; ``tensor`` is c either way)."""
         mesh = V.mesh
         self.comm: MPI.Comm = mesh.comm
         self.frame, self.fluid, self.nx, self.ny = frame, fluid, int(nx), int(ny)
         self.V = V
         self.W = W = conformation_space(mesh)
-        self.c = fem.Function(W, name="conformation")
+        self.log = bool(log)
+        self.c = fem.Function(W, name="log_conformation" if self.log else "conformation")
         self.c_prev = fem.Function(W)
         self._c_star = fem.Function(W)
         self._w = fem.Function(V)  # the advecting velocity u*
@@ -136,8 +186,14 @@ class Conformation:
         grad_w = ufl.grad(w)
         a0, a1, a2 = self._bdf[0], self._bdf[1], self._bdf[2]
         c_n, c_nm1, c_star = as_tensor(self.c), as_tensor(self.c_prev), as_tensor(self._c_star)
-        convected = ufl.dot(ufl.grad(C), w) - grad_w * C - C * grad_w.T
-        F = ufl.inner(a0 * C + a1 * c_n + a2 * c_nm1 + convected + fluid.relaxation(C, c_star) / fluid.lam, T) * ufl.dx
+        history = a0 * C + a1 * c_n + a2 * c_nm1 + ufl.dot(ufl.grad(C), w)
+        if self.log:  # ψ: advection implicit, the rest explicit at (ψ*, u*)
+            F = ufl.inner(history - log_rate(c_star, grad_w, fluid), T) * ufl.dx
+            self.tensor = exp_tensor(c_n)
+        else:
+            stretch = grad_w * C + C * grad_w.T
+            F = ufl.inner(history - stretch + fluid.relaxation(C, c_star) / fluid.lam, T) * ufl.dx
+            self.tensor = c_n
         un = ufl.dot(w("+"), n("+"))  # the inflow side of an interior facet gets |u·n| (c − c_ext)
         jump = C("+") - C("-")
         F += ufl.inner(jump, 0.5 * (abs(un) - un) * T("+") - 0.5 * (abs(un) + un) * T("-")) * ufl.dS
@@ -148,9 +204,9 @@ class Conformation:
         self._A.assemble()
 
         v = ufl.TestFunction(V)
-        tau = fluid.polymer_stress(c_n)
+        tau = fluid.polymer_stress(self.tensor)
         self._stokes_rhs = fem.form(-ufl.inner(tau, strain_rate(v)) * ufl.dx)
-        self._mean = [fem.form(self.c[i] * ufl.dx) for i in range(3)]
+        self._mean = [fem.form(self.tensor[i, j] * ufl.dx) for i, j in ((0, 0), (0, 1), (1, 1))]
         self._power = fem.form(ufl.inner(tau, strain_rate(self._u)) * ufl.dx)
 
         # GMRES with ILU(0) (block Jacobi–ILU on several ranks): the mass term 3/(2Δt) dominates an
@@ -164,9 +220,10 @@ class Conformation:
         self._M: PETSc.Mat | None = None
 
     def reset(self) -> None:
-        """Start-up from rest: c = I, no history."""
+        """Start-up from rest: c = I (ψ = 0), no history."""
+        one = 0.0 if self.log else 1.0
         for f in (self.c, self.c_prev):
-            f.interpolate(lambda x: np.vstack([np.ones(x.shape[1]), np.zeros(x.shape[1]), np.ones(x.shape[1])]))
+            f.interpolate(lambda x: np.vstack([np.full(x.shape[1], one), np.zeros(x.shape[1]), np.full(x.shape[1], one)]))
         self.u_prev, self.steps_taken = None, 0
 
     # ---- what the Stokes solve and the outputs need ------------------------------------------------
@@ -225,6 +282,10 @@ class Conformation:
             raise SolverError(f"the conformation solve did not converge (PETSc KSP reason {reason} after "
                               f"{self.iterations} GMRES iterations); a smaller time step makes it easier")
         n = self._layout[0]
+        if not self.comm.allreduce(bool(np.all(np.isfinite(self._x.array_r[:n]))), op=MPI.LAND):
+            raise SolverError("the conformation became non-finite: the time step or the mesh cannot resolve this "
+                              f"Weissenberg number (λγ̇ = {self.fluid.weissenberg(self.frame.shear_rate):g}); "
+                              "reduce time.dt or refine the mesh")
         self.c_prev.x.array[:] = self.c.x.array
         self.c.x.array[:n] = self._x.array_r[:n]
         self.c.x.scatter_forward()
@@ -267,13 +328,16 @@ class Conformation:
     def to_arrays(self, prefix: str = "conformation") -> dict[str, np.ndarray]:
         """cᵏ, cᵏ⁻¹ and uᵏ⁻¹ per original cell (partition independent; gathered on every rank)."""
         out = {f"{prefix}_c": cell_values(self.c), f"{prefix}_c_prev": cell_values(self.c_prev),
-               f"{prefix}_steps": np.array(self.steps_taken)}
+               f"{prefix}_steps": np.array(self.steps_taken), f"{prefix}_log": np.array(self.log)}
         if self.u_prev is not None:
             self._u.x.array[:] = self.u_prev
             out[f"{prefix}_u_prev"] = cell_values(self._u)
         return out
 
     def from_arrays(self, data, prefix: str = "conformation") -> None:
+        if bool(data.get(f"{prefix}_log", False)) != self.log:
+            raise ValueError("the checkpoint holds the " + ("log-" if not self.log else "")
+                             + "conformation, the case asks for the other representation (solver.log_conformation)")
         set_cell_values(self.c, data[f"{prefix}_c"])
         set_cell_values(self.c_prev, data[f"{prefix}_c_prev"])
         self.steps_taken = int(data[f"{prefix}_steps"])

@@ -78,6 +78,15 @@ class Viscoelastic(Fluid):
         s = c_star - identity
         return (c - identity) + 0.5 * self.alpha * (s * (c - identity) + (c - identity) * s)
 
+    def relaxation_eigen(self, mu):
+        """g(μ) = f(e^μ) e^{−μ} on an eigenvalue μ of ψ = log c, f(c) = −(c − I) − α(c − I)² the
+        relaxation of the constitutive equation: the log-conformation equation's relaxation term
+        (Fattal & Kupferman 2004). Oldroyd-B: e^{−μ} − 1; Giesekus: −(1 − e^{−μ})(1 + α(e^μ − 1))."""
+        exp = np.exp if isinstance(mu, (float, np.ndarray)) else ufl.exp
+        if self.alpha == 0.0:
+            return exp(-mu) - 1.0
+        return -(1.0 - exp(-mu)) * (1.0 + self.alpha * (exp(mu) - 1.0))
+
     def steady_shear(self, shear_rate) -> np.ndarray:
         """The conformation (c_xx, c_xy, c_yy) of steady simple shear u = γ̇ y e_x (any sign of γ̇).
 

@@ -1,0 +1,150 @@
+"""Mesh and time-step convergence of a particle in an Oldroyd-B fluid (η_s = η_p = 0.5, β = 0.5).
+
+The single-particle frame of the demos (1 × 1, γ̇ = 1, one particle of area π 0.15² at the centre):
+
+* the disk at Wi = λγ̇ = 0.5 and 1: the time averages over the last 3 time units (after 5λ of
+  start-up) of ω, N1 and ⟨σ_xy⟩ on nx = 32, 64 (and 128 at Wi = 0.5; Δt = 0.02) and with
+  Δt = 0.04, 0.01 (nx = 64);
+* the disk's slowing at small Wi (0.1, 0.2, 0.5 against the Newtonian fluid of η = η_s + η_p, nx = 64):
+  δω = |ω_N| − |ω| over Wi²;
+* the a_s = 4 ellipse (0.3 × 0.075, Θ0 = 0) at Wi = 0.5 and 1: Θ(t = 8) and ⟨N1⟩ over [0, 8] on
+  nx = 32, 64 (Δt = 0.02) and with Δt = 0.01 (nx = 64);
+* Wi = 2, and the log-conformation (solver.log_conformation) against c itself: the disk at
+  Wi = 0.5, 1, 2 on nx = 32, 64, the ellipse at Wi = 1, 2 on nx = 64;
+* the conformation inside the disk's ring (Wi = 1, nx = 64, t = 8): max |c − I| at points inside
+  r < 0.8 a, against its largest value outside.
+
+Runs go side by side (bpf.app.batch, ``--workers``; ``--reuse`` keeps finished runs).
+Run:  docker/run python3 scripts/viscoelastic_convergence.py [--workers 2] [--reuse]
+Writes out/viscoelastic_convergence/<case>/ and results/viscoelastic_convergence.csv.
+"""
+
+import argparse
+from pathlib import Path
+
+from mpi4py import MPI
+
+import numpy as np
+
+from bpf.app.batch import run_cases
+from bpf.app.case import validate
+from bpf.app.io import read_series, write_rows
+from bpf.app.simulation import Simulation
+
+RADIUS = 0.15
+SHAPES = {"disk": (RADIUS, RADIUS), "ellipse": (2 * RADIUS, RADIUS / 2)}
+WINDOW = 3.0
+
+
+def fluid(wi: float) -> dict:
+    if wi == 0:
+        return {"model": "newtonian", "viscosity": 1.0}
+    return {"model": "oldroyd_b", "solvent_viscosity": 0.5, "polymer_viscosity": 0.5, "relaxation_time": wi}
+
+
+def case(shape: str, wi: float, nx: int, dt: float, t_end: float, log: bool = False) -> dict:
+    return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "fluid": fluid(wi),
+            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
+            "accuracy": {"two_grid": False}, "output": {"checkpoint_every": 50},
+            "solver": {"log_conformation": log},
+            "particle": [{"center": [0.5, 0.5], "semi_axes": list(SHAPES[shape]), "theta": 0.0}]}
+
+
+def disk_end(wi: float) -> float:
+    return round(max(5 * wi, 1.0) + WINDOW, 6)
+
+
+def studies() -> dict[str, tuple[str, float, int, float, float, bool]]:
+    """name → (shape, Wi, nx, Δt, t_end, log-conformation)."""
+    out = {}
+    for wi in (0.5, 1.0):
+        for nx, dt in ((32, 0.02), (64, 0.02), (64, 0.04), (64, 0.01)) + (((128, 0.02),) if wi == 0.5 else ()):
+            out[f"disk_wi{wi:g}_nx{nx}_dt{dt:g}"] = ("disk", wi, nx, dt, disk_end(wi), False)
+        for nx, dt in ((32, 0.02), (64, 0.02), (64, 0.01)):
+            out[f"ellipse_wi{wi:g}_nx{nx}_dt{dt:g}"] = ("ellipse", wi, nx, dt, 8.0, False)
+    for wi in (0.0, 0.1, 0.2):
+        out[f"disk_wi{wi:g}_nx64_dt0.02"] = ("disk", wi, 64, 0.02, disk_end(wi), False)
+    # Wi = 2, and the log-conformation against the conformation itself
+    for nx in (32, 64):
+        out[f"disk_wi2_nx{nx}_dt0.02"] = ("disk", 2.0, nx, 0.02, disk_end(2.0), False)
+        for wi in (0.5, 1.0, 2.0):
+            out[f"disk_wi{wi:g}_nx{nx}_dt0.02_log"] = ("disk", wi, nx, 0.02, disk_end(wi), True)
+    for wi in (1.0, 2.0):
+        out[f"ellipse_wi{wi:g}_nx64_dt0.02_log"] = ("ellipse", wi, 64, 0.02, 8.0, True)
+    out["ellipse_wi2_nx64_dt0.02"] = ("ellipse", 2.0, 64, 0.02, 8.0, False)
+    return out
+
+
+def measure(folder: Path, shape: str, t_end: float) -> dict:
+    b, p = read_series(folder / "bulk.csv"), read_series(folder / "particles.csv")
+    if shape == "disk":
+        w = b["t"] >= t_end - WINDOW - 1e-9
+        return {"omega": float(np.mean(p["omega"][w])), "n1": float(np.mean(b["n1"][w])),
+                "sigma_xy": float(np.mean(b["sigma_xy"][w])), "theta_8": float("nan")}
+    return {"omega": float(p["omega"][-1]), "n1": float(np.mean(b["n1"])), "sigma_xy": float(np.mean(b["sigma_xy"])),
+            "theta_8": float(p["theta"][-1])}
+
+
+def interior_conformation(nx: int = 64, wi: float = 1.0, t_end: float = 8.0, dt: float = 0.02) -> dict:
+    """max |c − I| inside the disk's ring (r < 0.8 a) and outside it, at t_end."""
+    sim = Simulation(validate(case("disk", wi, nx, dt, t_end)), MPI.COMM_WORLD)
+    out = Path("out/viscoelastic_convergence/interior")
+    sim.run(out, progress=False)
+    X = sim.particles.state.X[0]
+    r, phi = np.meshgrid(np.linspace(0.0, 0.8 * RADIUS, 9), np.linspace(0, 2 * np.pi, 24, endpoint=False))
+    inside = X + np.stack([r.ravel() * np.cos(phi.ravel()), r.ravel() * np.sin(phi.ravel())], axis=1)
+    g = np.linspace(0.02, 0.98, 25)
+    grid = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    outside = grid[np.linalg.norm(grid - X, axis=1) > 1.2 * RADIUS]
+    conf = sim.conformation
+
+    def deviation(points):
+        c = conf._evaluate_c.values(points, conf.c)
+        return float(np.max(np.abs(c - np.array([1.0, 0.0, 1.0]))))
+
+    return {"inside": deviation(inside), "outside": deviation(outside)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--root", type=Path, default=Path("out/viscoelastic_convergence"))
+    ap.add_argument("--out", type=Path, default=Path("results/viscoelastic_convergence.csv"))
+    args = ap.parse_args()
+    plan = studies()
+    codes = run_cases({k: case(*v) for k, v in plan.items()}, args.root, workers=args.workers,
+                      reuse_complete=args.reuse)
+    rows = []
+    for name, (shape, wi, nx, dt, t_end, log) in plan.items():
+        if codes.get(name) != 0:
+            print(f"{name}: did not finish (exit {codes.get(name)})")
+            continue
+        rows.append({"case": name, "shape": shape, "wi": wi, "nx": nx, "dt": dt, "t_end": t_end, "log": log,
+                     **measure(args.root / name, shape, t_end)})
+    write_rows(args.out, rows)
+    by = {r["case"]: r for r in rows}
+    for shape, key in (("disk", "omega"), ("disk", "n1"), ("ellipse", "theta_8"), ("ellipse", "n1")):
+        for wi in (0.5, 1.0):
+            vals = [by.get(f"{shape}_wi{wi:g}_nx{nx}_dt0.02", {}).get(key) for nx in (32, 64, 128)]
+            dts = [by.get(f"{shape}_wi{wi:g}_nx64_dt{dt:g}", {}).get(key) for dt in (0.04, 0.02, 0.01)]
+            print(f"{shape} Wi = {wi:g} {key}: nx 32/64/128 {vals}; dt 0.04/0.02/0.01 {dts}")
+        for wi in (0.5, 1.0, 2.0):
+            for nx in (32, 64):
+                a, b = by.get(f"{shape}_wi{wi:g}_nx{nx}_dt0.02", {}), by.get(f"{shape}_wi{wi:g}_nx{nx}_dt0.02_log", {})
+                if a and b:
+                    print(f"{shape} Wi = {wi:g} nx = {nx} {key}: conformation {a[key]:.6g}, log-conformation {b[key]:.6g}")
+    if "disk_wi0_nx64_dt0.02" in by:
+        w0 = abs(by["disk_wi0_nx64_dt0.02"]["omega"])
+        for wi in (0.1, 0.2, 0.5):
+            r = by.get(f"disk_wi{wi:g}_nx64_dt0.02")
+            if r:
+                print(f"disk slowing at Wi = {wi:g}: δω = {w0 - abs(r['omega']):.3e}, δω/Wi² = {(w0 - abs(r['omega'])) / wi ** 2:.4f}")
+    inner = interior_conformation()
+    print(f"conformation at t = 8 (disk, Wi = 1, nx = 64): max|c − I| inside r < 0.8a: {inner['inside']:.3e}; "
+          f"outside the ring: {inner['outside']:.3e}")
+    write_rows(args.out.with_name("viscoelastic_interior.csv"), [inner])
+
+
+if __name__ == "__main__":
+    main()
