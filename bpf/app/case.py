@@ -16,6 +16,8 @@ from typing import Any
 
 from bpf.fluids import FLUID_SCHEMA
 
+#: the models with a conformation tensor (bpf.fluids.viscoelastic)
+VISCOELASTIC = ("oldroyd_b", "giesekus")
 #: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
 
@@ -52,6 +54,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "fluid_iteration": (str, "newton", "iteration of a nonlinear [fluid] law: newton or picard (bpf.core.nonlinear)"),
         "fluid_tolerance": (float, 1e-9, "the fluid iteration stops when max|Δu| <= this × max(|γ̇|H, max|u|)"),
         "fluid_max_iterations": (int, 50, "fluid iterations per solve before the run stops with an error"),
+        "devss_viscosity": (float, 0.0, "a viscoelastic [fluid]: DEVSS's added viscosity η_a (e.g. η_p; 0: off), "
+                                        "for a small solvent viscosity (bpf/core/devss.py)"),
         "log_conformation": (bool, False, "a viscoelastic [fluid]: evolve ψ = log c (Fattal & Kupferman), "
                                           "positive definite at any Weissenberg number, instead of c itself"),
     },
@@ -276,7 +280,16 @@ def _ranges(case: dict[str, Any], errors: list[str]) -> None:
 
 
 def _solver(case: dict[str, Any], errors: list[str]) -> None:
-    """The fluid iteration's settings."""
+    """The fluid iteration's and the viscoelastic discretisation's settings."""
+    eta_a = case["solver"].get("devss_viscosity")
+    viscoelastic = case["fluid"].get("model") in VISCOELASTIC
+    if isinstance(eta_a, float) and eta_a < 0:
+        errors.append(f"solver.devss_viscosity must be >= 0 (0: no DEVSS), got {eta_a!r}")
+    elif isinstance(eta_a, float) and eta_a > 0 and not viscoelastic:
+        errors.append(f"solver.devss_viscosity = {eta_a:g} stabilises a viscoelastic fluid; the "
+                      f"{case['fluid'].get('model')} fluid has no polymer stress (set it to 0)")
+    if case["solver"].get("log_conformation") is True and not viscoelastic:
+        errors.append("solver.log_conformation = true needs a viscoelastic [fluid] (model = \"oldroyd_b\" or \"giesekus\")")
     if isinstance(case["solver"].get("fluid_iteration"), str) and case["solver"]["fluid_iteration"] not in FLUID_ITERATIONS:
         errors.append(f"solver.fluid_iteration must be one of {', '.join(FLUID_ITERATIONS)}, got "
                       f"{case['solver']['fluid_iteration']!r}" + _suggest(case["solver"]["fluid_iteration"], FLUID_ITERATIONS))

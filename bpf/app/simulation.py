@@ -14,7 +14,7 @@ from mpi4py import MPI
 import numpy as np
 
 from bpf.app.case import ORDERINGS, dumps
-from bpf.fluids import Fluid, fluid_from_case
+from bpf.fluids import Fluid, Newtonian, fluid_from_case
 from bpf.core.conformation import Conformation
 from bpf.core.frame import Frame
 from bpf.core.nonlinear import FluidIteration
@@ -240,8 +240,11 @@ class Simulation:
                              blr_tolerance=s["blr_tolerance"])
         nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]
         iteration = FluidIteration(s["fluid_iteration"], s["fluid_tolerance"], s["fluid_max_iterations"])
-        stokes_fluid = self.fluid.solvent if viscoelastic else self.fluid  # τ_p enters as a known stress
-        opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=stokes_fluid, iteration=iteration)
+        eta_a = s["devss_viscosity"]  # (case.validate: 0 unless viscoelastic)
+        # τ_p enters as a known stress; DEVSS adds η_a to the solvent's viscosity (bpf.core.devss)
+        stokes_fluid = Newtonian(self.fluid.eta_s + eta_a) if viscoelastic else self.fluid
+        opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=stokes_fluid, iteration=iteration,
+                    devss_viscosity=eta_a)
         self.problem = FrameProblem(comm, self.frame, nx, ny, **opts)
         self.coarse = None
         if case["accuracy"]["two_grid"] and case["particle"]:  # (case.validate: nx, ny even)
@@ -312,7 +315,7 @@ class Simulation:
                                                  self.contacts(t)[0])
         fine = self._solve_on(self.problem, self.particles.mesh, t, loads, extra, conformation=self.conformation)
         work = fine.contact_power
-        diss = self._stress_power(self.problem, self.conformation, fine.u)
+        diss = self._stress_power(self.problem, self.conformation, fine)
         polymer = self.conformation.mean_polymer_stress() if self.conformation is not None else None
         n = len(self.particles)
         if self.coarse is None or n == 0:
@@ -328,7 +331,7 @@ class Simulation:
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
             rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
-            diss_c = self._stress_power(self.coarse, self.coarse_conformation, coarse.u)
+            diss_c = self._stress_power(self.coarse, self.coarse_conformation, coarse)
             diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, coarse.contact_power))
             if polymer is not None:
                 polymer = extrapolate(polymer, self.coarse_conformation.mean_polymer_stress())
@@ -338,10 +341,11 @@ class Simulation:
         return Step(fine, stress, rigid, diss, work, *errors, polymer, coarse)
 
     @staticmethod
-    def _stress_power(problem: FrameProblem, conformation: Conformation | None, u) -> float:
-        """∫ σ:D dA: the solvent's dissipation, plus the polymer's power ∫ τ_p:D for a viscoelastic fluid."""
-        power = problem.dissipation(u)
-        return power + conformation.polymer_power(u) if conformation is not None else power
+    def _stress_power(problem: FrameProblem, conformation: Conformation | None, sol: Solution) -> float:
+        """∫ σ:D dA: the solvent's dissipation (less DEVSS's), plus the polymer's power ∫ τ_p:D for a
+        viscoelastic fluid."""
+        power = problem.stress_power(sol)
+        return power + conformation.polymer_power(sol.u) if conformation is not None else power
 
     def advance_conformation(self, sol: Step, t: float) -> None:
         """cᵏ → cᵏ⁺¹ on each mesh with that mesh's velocity of step k (bpf.core.conformation)."""

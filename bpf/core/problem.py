@@ -32,6 +32,7 @@ from bpf.core.frame import Frame
 from bpf.constraints.gauge import Gauges
 from bpf.core.mesh import create_frame_mesh
 from bpf.constraints.mortar import Mortar, SlidingMortar
+from bpf.core.devss import DevssBlocks
 from bpf.core.nonlinear import FluidIteration
 from bpf.constraints.periodic import HorizontalPeriodicity
 from bpf.core.pointeval import PointEvaluator
@@ -54,6 +55,7 @@ class Solution:
     mortar: Mortar
     iterations: int = 0  # fluid iterations (0: a linear law, one solve)
     contact_power: float = 0.0  # power of the external loads on the particles, less what crosses Γ3
+    devss: np.ndarray | None = None  # the DEVSS field D_h (owned coefficients), if any
 
 
 class FrameProblem:
@@ -70,9 +72,12 @@ class FrameProblem:
         reuse_pattern: bool = True,
         fluid: Fluid | None = None,
         iteration: FluidIteration | None = None,
+        devss_viscosity: float = 0.0,
     ):
         """``fluid``: the constitutive law (default: Newtonian with the frame's viscosity);
-        ``iteration``: how a nonlinear law is iterated (bpf.core.nonlinear)."""
+        ``iteration``: how a nonlinear law is iterated (bpf.core.nonlinear); ``devss_viscosity``:
+        η_a > 0 adds the DEVSS field (bpf.core.devss), the velocity block's fluid then carrying
+        η_s + η_a."""
         self.comm, self.frame = comm, frame
         self.fluid = fluid if fluid is not None else Newtonian(frame.viscosity)
         self.iteration = iteration or FluidIteration()
@@ -120,6 +125,11 @@ class FrameProblem:
         # the static blocks (and their transposes) as distributed AIJ, assembled once
         self.static_blocks: dict[tuple[str, str], PETSc.Mat] = {("u", "u"): self.A, ("u", "p"): self.Bt,
                                                                  ("p", "u"): self.B}
+        self.devss = DevssBlocks(V, devss_viscosity) if devss_viscosity > 0 else None
+        if self.devss is not None:
+            for key, M in self.devss.blocks().items():
+                self.static_blocks[key] = M
+            self.static_blocks[("u", "devss")] = transpose(self.devss.coupling)
         self.constraints: list[Constraint] = []
         for c in (self.periodic, self.sliding, self.gauges, self.rigid):
             self.add_constraint(c)
@@ -132,6 +142,8 @@ class FrameProblem:
         if not constraint.static:
             return
         sizes = {"u": self.layout_u, "p": self.layout_p}
+        if self.devss is not None:
+            sizes["devss"] = self.devss.layout
         for c in self.constraints:
             if c.static:
                 sizes.update({f.name: layout(f) for f in c.fields(None, self.comm)})
@@ -183,7 +195,7 @@ class FrameProblem:
         p.x.array[: self.layout_p[0]] = x["p"]
         p.x.scatter_forward()
         p_mean = self._zero_mean(p)
-        multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p")}
+        multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p", "devss")}
         offsets = rings.offsets if with_rings else None
         stress = bulk_stress(self.frame, multipliers["periodic"], multipliers["sliding"], mortar,
                              multipliers["gauge"], self.gauge_point, multipliers.get("ring"), offsets,
@@ -196,13 +208,16 @@ class FrameProblem:
         if loads is not None:
             # power of the contact forces on the particles, less what crosses the frame edges
             power = float(np.sum(loads * rigid)) - self.frame.shear_rate * (extra_stress[1, 0] if extra_stress is not None else 0.0)
-        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar, iterations, power)
+        return Solution(mortar.shift, u, p, multipliers, rigid, stress, mortar, iterations, power, x.get("devss"))
 
     def _system_at(self, instant: Instant) -> tuple[list[Field], dict, dict]:
         """The fields, the time-dependent blocks (global CSR) and the right-hand side at an
         instant, from the constraints (the static blocks are ``static_blocks``)."""
         fields, dynamic = [Field("u", *self.layout_u), Field("p", *self.layout_p)], {}
         rhs = {"u": self.rhs_u}
+        if self.devss is not None:
+            fields.append(Field("devss", *self.devss.layout))
+            rhs["devss"] = np.zeros(self.devss.layout[0])
         for c in self.constraints:  # fields in the constraints' order, static or not
             fields += c.fields(instant, self.comm)
             if not c.static:
@@ -347,6 +362,13 @@ class FrameProblem:
         mean = self.comm.allreduce(float(self._p_mass @ p.x.array[:n]), op=MPI.SUM) / self.frame.area
         p.x.array[:] -= mean * self._p_one
         return mean
+
+    def stress_power(self, solution: Solution) -> float:
+        """The velocity block's ∫ σ(u):D(u) dA, less DEVSS's 2η_a ∫ D_h:D(u) dA (bpf.core.devss)."""
+        power = self.dissipation(solution.u)
+        if self.devss is not None:
+            power -= self.devss.power(solution.devss, solution.u)
+        return power
 
     def dissipation(self, u: fem.Function) -> float:
         """∫_Ω σ(u):D(u) dA (the energy identity's right-hand side), with the weak form's quadrature."""

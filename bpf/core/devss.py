@@ -1,0 +1,67 @@
+"""DEVSS: an added viscosity on the velocity, removed again through the projected rate of strain.
+
+With a viscoelastic fluid (bpf.core.conformation) the velocity block carries only the solvent's
+viscosity η_s, which vanishes as β = η_s/η0 → 0. DEVSS (Guénette & Fortin 1995; the G variant
+of Liu, Bornside, Armstrong & Brown 1998 projects the whole gradient) adds η_a and takes it out
+again through D_h, the L² projection of D(u) onto discontinuous Q1 symmetric tensors, solved
+together with the velocity as one more field ("devss") of the nest system:
+
+    ∫ 2(η_s + η_a) D(u):D(v) − 2η_a ∫ D_h:D(v) − ∫ p ∇·v + …  = −∫ τ_p:D(v)
+    2η_a ∫ D_h:E − 2η_a ∫ D(u):E = 0                     for every E.
+
+Eliminating D_h leaves 2η_s D plus 2η_a (I − Π) D, a consistent term that vanishes as the mesh
+resolves D. The blocks are symmetric (the field's rows are the transpose of its columns) and
+static. The frame average of D(u) − D_h is zero exactly (the projection keeps cell means), so
+the multipliers' bulk stress is unchanged; the stress power loses 2η_a ∫ D_h:D(u) dA.
+"""
+
+from __future__ import annotations
+
+from mpi4py import MPI
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem.petsc import assemble_matrix
+from petsc4py import PETSc
+
+from bpf.core.blocks import space_layout
+from bpf.fluids.base import strain_rate
+
+
+def _tensor(d):
+    return ufl.as_matrix([[d[0], d[1]], [d[1], d[2]]])
+
+
+class DevssBlocks:
+    """The DEVSS field's space and its two blocks on one frame mesh, assembled once."""
+
+    def __init__(self, V: fem.FunctionSpace, added_viscosity: float):
+        if not (np.isfinite(added_viscosity) and added_viscosity > 0):
+            raise ValueError(f"solver.devss_viscosity must be positive to use DEVSS, got {added_viscosity!r}")
+        mesh = V.mesh
+        self.comm: MPI.Comm = mesh.comm
+        self.eta_a = float(added_viscosity)
+        self.S = fem.functionspace(mesh, ("DG", 1, (3,)))  # D_h: (xx, xy, yy)
+        self.layout = space_layout(self.S)
+        Dh, E = _tensor(ufl.TrialFunction(self.S)), _tensor(ufl.TestFunction(self.S))
+        u = ufl.TrialFunction(V)
+        two_eta = 2 * self.eta_a
+        self.mass = assemble_matrix(fem.form(two_eta * ufl.inner(Dh, E) * ufl.dx))
+        self.coupling = assemble_matrix(fem.form(-two_eta * ufl.inner(strain_rate(u), E) * ufl.dx))
+        for M in (self.mass, self.coupling):
+            M.assemble()
+        self._D = fem.Function(self.S)
+        self._u = fem.Function(V)
+        self._power = fem.form(two_eta * ufl.inner(_tensor(self._D), strain_rate(self._u)) * ufl.dx)
+
+    def blocks(self) -> dict[tuple[str, str], PETSc.Mat]:
+        """(devss, devss) and (devss, u); FrameProblem adds (u, devss) as the transpose."""
+        return {("devss", "devss"): self.mass, ("devss", "u"): self.coupling}
+
+    def power(self, D: np.ndarray, u: fem.Function) -> float:
+        """2η_a ∫ D_h:D(u) dA of a solve (``D``: the field's owned coefficients)."""
+        self._D.x.array[: len(D)] = D
+        self._D.x.scatter_forward()
+        self._u.x.array[:] = u.x.array
+        return self.comm.allreduce(fem.assemble_scalar(self._power), op=MPI.SUM)
