@@ -278,3 +278,33 @@ def test_bad_viscoelastic_tables_are_named(change, message):
     with pytest.raises(CaseError) as err:
         validate(raw)
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize("psi", [[[0.7, 0.3], [0.3, -0.4]], [[0.2, 0.0], [0.0, 0.2]], [[0.2, 1e-7], [1e-7, 0.2 + 1e-7]],
+                                 [[2.5, -1.1], [-1.1, -1.5]]])
+def test_log_conformation_rate_is_the_derivative_of_log_c(psi):
+    """The closed-form decomposition (bpf.core.conformation.log_rate) against the chain rule: for
+    c = e^ψ moving by ċ = ∇u c + c ∇uᵀ + f(c)/λ, dψ/dt = d(log c)[ċ] by central differences of
+    scipy's matrix logarithm; e^ψ against scipy's expm. Generic, equal (ψ ∝ I), nearly equal and
+    strongly anisotropic eigenvalues."""
+    import scipy.linalg
+    from dolfinx import mesh as dmesh
+
+    from bpf.core.conformation import exp_tensor, log_rate
+
+    fluid = Giesekus(0.5, 0.5, 0.7, 0.3)
+    m = dmesh.create_unit_square(MPI.COMM_SELF, 1, 1, dmesh.CellType.quadrilateral)
+    L = np.array([[0.3, 1.1], [-0.2, -0.3]])  # a velocity gradient
+    P = np.array(psi)
+    expr = fem.Expression(ufl.as_vector([log_rate(fem.Constant(m, P), fem.Constant(m, L), fluid)[i, j]
+                                         for i, j in ((0, 0), (0, 1), (1, 1))]), np.array([[0.5, 0.5]]))
+    rate = expr.eval(m, np.array([0], dtype=np.int32)).ravel()
+    c = scipy.linalg.expm(P)
+    I = np.eye(2)
+    cdot = L @ c + c @ L.T + (-(c - I) - fluid.alpha * (c - I) @ (c - I)) / fluid.lam
+    eps = 1e-6
+    d = (scipy.linalg.logm(c + eps * cdot) - scipy.linalg.logm(c - eps * cdot)).real / (2 * eps)
+    assert rate == pytest.approx([d[0, 0], d[0, 1], d[1, 1]], abs=1e-6 * (1 + np.max(np.abs(d)))), (rate, d)
+    e = fem.Expression(ufl.as_vector([exp_tensor(fem.Constant(m, P))[i, j] for i, j in ((0, 0), (0, 1), (1, 1))]),
+                       np.array([[0.5, 0.5]])).eval(m, np.array([0], dtype=np.int32)).ravel()
+    assert e == pytest.approx([c[0, 0], c[0, 1], c[1, 1]], rel=1e-12, abs=1e-12)
