@@ -10,7 +10,7 @@ The single-particle frame of the demos (1 × 1, γ̇ = 1, one particle of area �
 * the a_s = 4 ellipse (0.3 × 0.075, Θ0 = 0) at Wi = 0.5 and 1: Θ(t = 8) and ⟨N1⟩ over [0, 8] on
   nx = 32, 64 (Δt = 0.02) and with Δt = 0.01 (nx = 64);
 * Wi = 2, and the log-conformation (solver.log_conformation) against c itself: the disk at
-  Wi = 0.5, 1, 2 on nx = 32, 64, the ellipse at Wi = 1, 2 on nx = 64;
+  Wi = 0.5, 1, 2 on nx = 32, 64;
 * the conformation inside the disk's ring (Wi = 1, nx = 64, t = 8): max |c − I| at points inside
   r < 0.8 a, against its largest value outside.
 
@@ -69,9 +69,6 @@ def studies() -> dict[str, tuple[str, float, int, float, float, bool]]:
         out[f"disk_wi2_nx{nx}_dt0.02"] = ("disk", 2.0, nx, 0.02, disk_end(2.0), False)
         for wi in (0.5, 1.0, 2.0):
             out[f"disk_wi{wi:g}_nx{nx}_dt0.02_log"] = ("disk", wi, nx, 0.02, disk_end(wi), True)
-    for wi in (1.0, 2.0):
-        out[f"ellipse_wi{wi:g}_nx64_dt0.02_log"] = ("ellipse", wi, 64, 0.02, 8.0, True)
-    out["ellipse_wi2_nx64_dt0.02"] = ("ellipse", 2.0, 64, 0.02, 8.0, False)
     return out
 
 
