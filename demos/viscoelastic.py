@@ -5,7 +5,8 @@ relaxation time λ = Wi/γ̇; Wi = 0 is the Newtonian fluid of η0. The frames a
 demos/single_particle.py (the disk r = 0.15 and the a_s = 4 ellipse at the centre of a 1 × 1
 frame, γ̇ = 1) and of demos/ten_particles.py (ten disks r = 0.1, φ = 31.4 %, the same random
 configuration, short-range repulsion). Every run starts from rest (c = I) and carries bpf's
-two-grid error bars (each mesh evolves its own conformation).
+two-grid error bars (each mesh evolves its own conformation). The ten-disk frame at Wi = 2 uses
+the log-conformation (solver.log_conformation): evolving c itself, it diverges at t ≈ 7.2.
 
 Run:  docker/run python3 demos/viscoelastic.py [--quick] [--plot-only] [--reuse] [--nx 48]
 Writes out/viscoelastic[_quick]/<case>/, the figures fig_ve_single.png (ω, Θ, ⟨σ_xy⟩, N1 against t),
@@ -40,9 +41,11 @@ def fluid(wi: float) -> dict:
     return {"model": "oldroyd_b", "solvent_viscosity": 0.5, "polymer_viscosity": 0.5, "relaxation_time": wi}
 
 
-def case(wi: float, particles: list[dict], nx: int, dt: float, t_end: float, checkpoint_every: int) -> dict:
+def case(wi: float, particles: list[dict], nx: int, dt: float, t_end: float, checkpoint_every: int,
+         log: bool = False) -> dict:
     return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "fluid": fluid(wi),
             "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
+            "solver": {"log_conformation": log},
             "output": {"checkpoint_every": checkpoint_every}, "repulsion": {"enabled": len(particles) > 1},
             "particle": particles}
 
@@ -72,7 +75,8 @@ def main() -> None:
         for name, axes in SINGLE.items():
             parts = [{"center": [0.5, 0.5], "semi_axes": list(axes), "theta": 0.0}]
             cases[f"{name}_wi{wi:g}"] = case(wi, parts, nx, dt, t_single, int(round(t_single / dt)))
-        cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt, t_ten, 20)
+        # the conformation itself diverges at Wi = 2 in the ten-disk frame (t = 7.2 at nx = 48): log c there
+        cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt, t_ten, 20, log=wi >= 2)
     if not args.plot_only:
         run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}

@@ -11,8 +11,8 @@ The single-particle frame of the demos (1 × 1, γ̇ = 1, one particle of area �
   nx = 32, 64 (Δt = 0.02) and with Δt = 0.01 (nx = 64);
 * Wi = 2, and the log-conformation (solver.log_conformation) against c itself: the disk at
   Wi = 0.5, 1, 2 on nx = 32, 64;
-* the conformation inside the disk's ring (Wi = 1, nx = 64, t = 8): max |c − I| at points inside
-  r < 0.8 a, against its largest value outside.
+* the conformation inside the disk's ring (Wi = 0.5, 1, 2, nx = 64, the runs' last checkpoint):
+  max |c − I| at its nodes inside r < 0.8 a, across the ring and outside r > 1.2 a.
 
 Runs go side by side (bpf.app.batch, ``--workers``; ``--reuse`` keeps finished runs).
 Run:  docker/run python3 scripts/viscoelastic_convergence.py [--workers 2] [--reuse]
@@ -22,14 +22,10 @@ Writes out/viscoelastic_convergence/<case>/ and results/viscoelastic_convergence
 import argparse
 from pathlib import Path
 
-from mpi4py import MPI
-
 import numpy as np
 
 from bpf.app.batch import run_cases
-from bpf.app.case import validate
 from bpf.app.io import read_series, write_rows
-from bpf.app.simulation import Simulation
 
 RADIUS = 0.15
 SHAPES = {"disk": (RADIUS, RADIUS), "ellipse": (2 * RADIUS, RADIUS / 2)}
@@ -82,24 +78,19 @@ def measure(folder: Path, shape: str, t_end: float) -> dict:
             "theta_8": float(p["theta"][-1])}
 
 
-def interior_conformation(nx: int = 64, wi: float = 1.0, t_end: float = 8.0, dt: float = 0.02) -> dict:
-    """max |c − I| inside the disk's ring (r < 0.8 a) and outside it, at t_end."""
-    sim = Simulation(validate(case("disk", wi, nx, dt, t_end)), MPI.COMM_WORLD)
-    out = Path("out/viscoelastic_convergence/interior")
-    sim.run(out, progress=False)
-    X = sim.particles.state.X[0]
-    r, phi = np.meshgrid(np.linspace(0.0, 0.8 * RADIUS, 9), np.linspace(0, 2 * np.pi, 24, endpoint=False))
-    inside = X + np.stack([r.ravel() * np.cos(phi.ravel()), r.ravel() * np.sin(phi.ravel())], axis=1)
-    g = np.linspace(0.02, 0.98, 25)
-    grid = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
-    outside = grid[np.linalg.norm(grid - X, axis=1) > 1.2 * RADIUS]
-    conf = sim.conformation
-
-    def deviation(points):
-        c = conf._evaluate_c.values(points, conf.c)
-        return float(np.max(np.abs(c - np.array([1.0, 0.0, 1.0]))))
-
-    return {"inside": deviation(inside), "outside": deviation(outside)}
+def interior_conformation(folder: Path) -> dict:
+    """max |c − I| over the conformation's nodes inside the disk's ring (r < 0.8 a) and outside
+    it (r > 1.2 a), from the run's last checkpoint (c by original cell, with its nodes)."""
+    data = np.load(folder / "checkpoint.npz")
+    c = data["conformation_c"].reshape(-1, 5)
+    X = data["X"][0]
+    r = np.linalg.norm(c[:, :2] - X, axis=1)
+    dev = np.max(np.abs(c[:, 2:] - np.array([1.0, 0.0, 1.0])), axis=1)
+    return {"step": int(data["step"]), "inside": float(np.max(dev[r < 0.8 * RADIUS])),
+            "ring": float(np.max(dev[(r >= 0.8 * RADIUS) & (r <= 1.2 * RADIUS)])),
+            "outside": float(np.max(dev[r > 1.2 * RADIUS])),
+            "trace_inside_min": float(np.min((c[:, 2] + c[:, 4])[r < 0.8 * RADIUS])),
+            "trace_inside_max": float(np.max((c[:, 2] + c[:, 4])[r < 0.8 * RADIUS]))}
 
 
 def main() -> None:
@@ -137,10 +128,15 @@ def main() -> None:
             r = by.get(f"disk_wi{wi:g}_nx64_dt0.02")
             if r:
                 print(f"disk slowing at Wi = {wi:g}: δω = {w0 - abs(r['omega']):.3e}, δω/Wi² = {(w0 - abs(r['omega'])) / wi ** 2:.4f}")
-    inner = interior_conformation()
-    print(f"conformation at t = 8 (disk, Wi = 1, nx = 64): max|c − I| inside r < 0.8a: {inner['inside']:.3e}; "
-          f"outside the ring: {inner['outside']:.3e}")
-    write_rows(args.out.with_name("viscoelastic_interior.csv"), [inner])
+    inner = []
+    for wi in (0.5, 1.0, 2.0):
+        folder = args.root / f"disk_wi{wi:g}_nx64_dt0.02"
+        if (folder / "checkpoint.npz").exists():
+            inner.append({"wi": wi, **interior_conformation(folder)})
+            print(f"disk, Wi = {wi:g}, nx = 64, step {inner[-1]['step']}: max|c − I| inside r < 0.8a "
+                  f"{inner[-1]['inside']:.3e}, across the ring {inner[-1]['ring']:.3e}, outside {inner[-1]['outside']:.3e}")
+    if inner:
+        write_rows(args.out.with_name("viscoelastic_interior.csv"), inner)
 
 
 if __name__ == "__main__":

@@ -44,7 +44,11 @@ def case(fluid: dict, particles: list[dict] = (), nx: int = 4, ny: int | None = 
 
 
 def run(c: dict, out) -> dict[str, np.ndarray]:
-    Simulation(c, COMM).run(out, progress=False)
+    return run_sim(Simulation(c, COMM), out)
+
+
+def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
+    sim.run(out, progress=False)
     return COMM.bcast(read_series(out / "bulk.csv") if COMM.rank == 0 else None)
 
 
@@ -308,3 +312,16 @@ def test_log_conformation_rate_is_the_derivative_of_log_c(psi):
     e = fem.Expression(ufl.as_vector([exp_tensor(fem.Constant(m, P))[i, j] for i, j in ((0, 0), (0, 1), (1, 1))]),
                        np.array([[0.5, 0.5]])).eval(m, np.array([0], dtype=np.int32)).ravel()
     assert e == pytest.approx([c[0, 0], c[0, 1], c[1, 1]], rel=1e-12, abs=1e-12)
+
+
+def test_a_stalled_gmres_falls_back_to_lu(shared):
+    """A conformation step that GMRES cannot do (here: limited to one iteration) is solved by MUMPS
+    LU instead, with the same answers, and counted."""
+    disk = [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}]
+    n1 = []
+    for limit in (500, 1):
+        sim = Simulation(case(OLDROYD_B, disk, nx=8, dt=0.05, t_end=0.3), COMM)
+        sim.conformation._ksp.setTolerances(max_it=limit)
+        n1.append(run_sim(sim, shared / f"gmres{limit}")["n1"])
+        assert sim.conformation.direct_solves == (0 if limit == 500 else 6)
+    assert np.max(np.abs(n1[0] - n1[1])) < 1e-12

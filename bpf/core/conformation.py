@@ -210,12 +210,14 @@ class Conformation:
         self._power = fem.form(ufl.inner(tau, strain_rate(self._u)) * ufl.dx)
 
         # GMRES with ILU(0) (block Jacobi–ILU on several ranks): the mass term 3/(2Δt) dominates an
-        # upwind DG matrix, so a few iterations reach round-off (``iterations`` counts them)
+        # upwind DG matrix, so a few iterations reach round-off (``iterations`` counts them); a step
+        # where it does not converge is solved by MUMPS LU instead (``direct_solves``)
         self._ksp = PETSc.KSP().create(self.comm)
         self._ksp.setType("gmres")
         self._ksp.setTolerances(rtol=1e-13, atol=1e-300, max_it=500)
         self._ksp.getPC().setType("ilu" if self.comm.size == 1 else "bjacobi")
         self.iterations = 0
+        self.direct_solves = 0  # steps GMRES could not do, solved by LU instead
         self._x = self._A.createVecRight()
         self._M: PETSc.Mat | None = None
 
@@ -277,20 +279,42 @@ class Conformation:
         self._ksp.solve(b, self._x)
         reason = self._ksp.getConvergedReason()
         self.iterations = self._ksp.getIterationNumber()
+        if reason < 0:  # GMRES stalled (e.g. a large local Courant number): this step by MUMPS LU
+            self._x.set(0.0)
+            reason = self._direct_solve(b)
+            self.direct_solves += 1
         b.destroy()
         if reason < 0:
+            hint = ("refine the mesh or reduce time.dt" if self.log else
+                    "the conformation has probably lost positive definiteness: set [solver] log_conformation = true, "
+                    "refine the mesh or reduce time.dt")
             raise SolverError(f"the conformation solve did not converge (PETSc KSP reason {reason} after "
-                              f"{self.iterations} GMRES iterations); a smaller time step makes it easier")
+                              f"{self.iterations} GMRES iterations, Wi = {self.fluid.weissenberg(self.frame.shear_rate):g}); "
+                              + hint)
         n = self._layout[0]
         if not self.comm.allreduce(bool(np.all(np.isfinite(self._x.array_r[:n]))), op=MPI.LAND):
             raise SolverError("the conformation became non-finite: the time step or the mesh cannot resolve this "
                               f"Weissenberg number (λγ̇ = {self.fluid.weissenberg(self.frame.shear_rate):g}); "
-                              "reduce time.dt or refine the mesh")
+                              "reduce time.dt or refine the mesh" + ("" if self.log else ", or set [solver] log_conformation = true"))
         self.c_prev.x.array[:] = self.c.x.array
         self.c.x.array[:n] = self._x.array_r[:n]
         self.c.x.scatter_forward()
         self.u_prev = u.x.array.copy()
         self.steps_taken += 1
+
+    def _direct_solve(self, b: PETSc.Vec) -> int:
+        """One solve of the step's matrix by MUMPS LU (the fallback when GMRES does not converge)."""
+        ksp = PETSc.KSP().create(self.comm)
+        try:
+            ksp.setOperators(self._M)
+            ksp.setType("preonly")
+            pc = ksp.getPC()
+            pc.setType("lu")
+            pc.setFactorSolverType("mumps")
+            ksp.solve(b, self._x)
+            return ksp.getConvergedReason()
+        finally:
+            ksp.destroy()
 
     def boundary_block(self, shift: float) -> PETSc.Mat:
         """The frame edges' inflow terms Σ ∫ |u*·n| (c − c_ext):T over Γ1..Γ4 (distributed AIJ)."""
