@@ -5,8 +5,8 @@ relaxation time λ = Wi/γ̇; Wi = 0 is the Newtonian fluid of η0. The frames a
 demos/single_particle.py (the disk r = 0.15 and the a_s = 4 ellipse at the centre of a 1 × 1
 frame, γ̇ = 1) and of demos/ten_particles.py (ten disks r = 0.1, φ = 31.4 %, the same random
 configuration, short-range repulsion). Every run starts from rest (c = I) and carries bpf's
-two-grid error bars (each mesh evolves its own conformation). The ten-disk frame at Wi = 2 uses
-the log-conformation (solver.log_conformation): evolving c itself, it diverges at t ≈ 7.2.
+two-grid error bars (each mesh evolves its own conformation). The ten-disk frame runs to Wi = 1:
+at Wi = 2 evolving c diverges at t ≈ 7.2, and the log-conformation fails at t ≈ 6.6 (README).
 
 Run:  docker/run python3 demos/viscoelastic.py [--quick] [--plot-only] [--reuse] [--nx 48]
 Writes out/viscoelastic[_quick]/<case>/, the figures fig_ve_single.png (ω, Θ, ⟨σ_xy⟩, N1 against t),
@@ -29,6 +29,8 @@ from bpf.particles.placement import random_configuration  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
 
 WEISSENBERG = (0.0, 0.5, 1.0, 2.0)
+#: the ten-disk frame at Wi = 2 fails in both representations at nx = 48, Δt = 0.025 (README)
+TEN_MAX_WI = 1.0
 RADIUS = 0.15
 SINGLE = {"disk": (RADIUS, RADIUS), "ellipse": (2 * RADIUS, RADIUS / 2)}  # a_s = 1, 4
 TEN_DISKS = (0.1, 0.1)
@@ -75,8 +77,8 @@ def main() -> None:
         for name, axes in SINGLE.items():
             parts = [{"center": [0.5, 0.5], "semi_axes": list(axes), "theta": 0.0}]
             cases[f"{name}_wi{wi:g}"] = case(wi, parts, nx, dt, t_single, int(round(t_single / dt)))
-        # the conformation itself diverges at Wi = 2 in the ten-disk frame (t = 7.2 at nx = 48): log c there
-        cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt, t_ten, 20, log=wi >= 2)
+        if wi <= TEN_MAX_WI:
+            cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt, t_ten, 20)
     if not args.plot_only:
         run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
