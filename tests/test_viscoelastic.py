@@ -82,7 +82,7 @@ def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, fr
         assert np.max(np.abs(bulk["energy_residual"])) < 1e-10
     e = np.array(errors)
     orders = np.log2(e[:-1] / e[1:])
-    assert np.all(orders[-1] > 1.9), (e, orders)  # measured 1.92–1.97 (Δt³ terms still show)
+    assert np.all(orders[-1] > 1.9), (e, orders)  # measured 1.92–2.00 (Δt³ terms still show)
     assert np.all(e[-1] < 1e-4), e
 
 
