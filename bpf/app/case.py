@@ -14,10 +14,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from bpf.fluids import FLUID_SCHEMA
+from bpf.fluids import FLUID_SCHEMA, VISCOELASTIC_MODELS
 
-#: the models with a conformation tensor (bpf.fluids.viscoelastic)
-VISCOELASTIC = ("oldroyd_b", "giesekus")
 #: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
 
@@ -282,7 +280,7 @@ def _ranges(case: dict[str, Any], errors: list[str]) -> None:
 def _solver(case: dict[str, Any], errors: list[str]) -> None:
     """The fluid iteration's and the viscoelastic discretisation's settings."""
     eta_a = case["solver"].get("devss_viscosity")
-    viscoelastic = case["fluid"].get("model") in VISCOELASTIC
+    viscoelastic = case["fluid"].get("model") in VISCOELASTIC_MODELS
     if isinstance(eta_a, float) and eta_a < 0:
         errors.append(f"solver.devss_viscosity must be >= 0 (0: no DEVSS), got {eta_a!r}")
     elif isinstance(eta_a, float) and eta_a > 0 and not viscoelastic:

@@ -11,6 +11,7 @@ from typing import IO, Sequence
 from mpi4py import MPI
 
 import numpy as np
+import ufl
 from dolfinx import fem, io
 
 from bpf.fluids.base import shear_rate, strain_rate
@@ -53,8 +54,6 @@ def truncated_rows(path: Path, before_step: int) -> list[list[str]]:
 
 def write_rows(path: Path, rows: list[dict]) -> Path:
     """Write a list of dicts (one per row, the same keys) as a CSV with a header (study scripts)."""
-    import csv
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:
@@ -110,8 +109,6 @@ class FieldWriter:
         self._wp = io.VTXWriter(comm, str(folder / "pressure_shear_rate.bp"), [self.p_out, self.rate], engine="BP4")
         self._wc = None
         if conformation is not None:
-            import ufl
-
             c = conformation.tensor
             self.c_out = fem.Function(conformation.W, name="conformation")
             self.trace = fem.Function(W, name="conformation_trace")

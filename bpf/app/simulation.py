@@ -355,11 +355,16 @@ class Simulation:
         if self.coarse_conformation is not None and sol.coarse is not None:
             self.coarse_conformation.advance(sol.coarse.u, self.dt, shift)
 
+    @property
+    def _conformations(self) -> list[tuple[str, Conformation]]:
+        """Each mesh's conformation with its checkpoint prefix (none for a fluid without one)."""
+        pairs = (("conformation", self.conformation), ("coarse_conformation", self.coarse_conformation))
+        return [(name, c) for name, c in pairs if c is not None]
+
     def _conformation_arrays(self) -> dict[str, np.ndarray]:
         out = {}
-        for name, c in (("conformation", self.conformation), ("coarse_conformation", self.coarse_conformation)):
-            if c is not None:
-                out.update(c.to_arrays(name))
+        for name, c in self._conformations:
+            out.update(c.to_arrays(name))
         return out
 
     def _held_arrays(self) -> dict[str, np.ndarray]:
@@ -446,12 +451,11 @@ class Simulation:
         if len(state.theta) != len(self.particles):
             raise ValueError(f"{path} holds {len(state.theta)} particles, the case {len(self.particles)}")
         self.particles.state = state
-        for name, c in (("conformation", self.conformation), ("coarse_conformation", self.coarse_conformation)):
-            if c is not None:
-                if f"{name}_c" not in data:
-                    raise ValueError(f"{path} holds no {name.replace('_', ' ')} field: it is not a checkpoint of "
-                                     "this viscoelastic case")
-                c.from_arrays(data, name)
+        for name, c in self._conformations:
+            if f"{name}_c" not in data:
+                raise ValueError(f"{path} holds no {name.replace('_', ' ')} field: it is not a checkpoint of "
+                                 "this viscoelastic case")
+            c.from_arrays(data, name)
         if "held_errors" in data:
             held = np.asarray(data["held_errors"], dtype=float)
             self.held_errors = (float(held[0]), float(held[1]), held[2:].copy())

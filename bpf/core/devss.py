@@ -26,11 +26,8 @@ from dolfinx.fem.petsc import assemble_matrix
 from petsc4py import PETSc
 
 from bpf.core.blocks import space_layout
+from bpf.core.conformation import as_tensor
 from bpf.fluids.base import strain_rate
-
-
-def _tensor(d):
-    return ufl.as_matrix([[d[0], d[1]], [d[1], d[2]]])
 
 
 class DevssBlocks:
@@ -44,7 +41,7 @@ class DevssBlocks:
         self.eta_a = float(added_viscosity)
         self.S = fem.functionspace(mesh, ("DG", 1, (3,)))  # D_h: (xx, xy, yy)
         self.layout = space_layout(self.S)
-        Dh, E = _tensor(ufl.TrialFunction(self.S)), _tensor(ufl.TestFunction(self.S))
+        Dh, E = as_tensor(ufl.TrialFunction(self.S)), as_tensor(ufl.TestFunction(self.S))
         u = ufl.TrialFunction(V)
         two_eta = 2 * self.eta_a
         self.mass = assemble_matrix(fem.form(two_eta * ufl.inner(Dh, E) * ufl.dx))
@@ -53,7 +50,7 @@ class DevssBlocks:
             M.assemble()
         self._D = fem.Function(self.S)
         self._u = fem.Function(V)
-        self._power = fem.form(two_eta * ufl.inner(_tensor(self._D), strain_rate(self._u)) * ufl.dx)
+        self._power = fem.form(two_eta * ufl.inner(as_tensor(self._D), strain_rate(self._u)) * ufl.dx)
 
     def blocks(self) -> dict[tuple[str, str], PETSc.Mat]:
         """(devss, devss) and (devss, u); FrameProblem adds (u, devss) as the transpose."""

@@ -42,6 +42,10 @@ FLUID_SCHEMA: dict[str, dict[str, tuple[float | None, str]]] = {
 }
 
 
+#: the models with a conformation tensor (bpf.fluids.viscoelastic)
+VISCOELASTIC_MODELS = (OldroydB.model, Giesekus.model)
+
+
 def fluid_from_parameters(parameters: dict[str, Any]) -> Fluid:
     """The law of a validated ``[fluid]`` table."""
     p = dict(parameters)
@@ -63,5 +67,5 @@ def fluid_from_case(case: dict[str, Any]) -> Fluid:
     return fluid_from_parameters(case["fluid"])
 
 
-__all__ = ["Fluid", "Newtonian", "CarreauYasuda", "PowerLaw", "OldroydB", "Giesekus", "Viscoelastic", "FLUID_SCHEMA", "fluid_from_case",
+__all__ = ["VISCOELASTIC_MODELS", "Fluid", "Newtonian", "CarreauYasuda", "PowerLaw", "OldroydB", "Giesekus", "Viscoelastic", "FLUID_SCHEMA", "fluid_from_case",
            "fluid_from_parameters", "shear_rate", "strain_rate"]
