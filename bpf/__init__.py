@@ -17,6 +17,7 @@ The public API (what ``python3 -m bpf run`` does, for scripted studies)::
 """
 
 import os as _os
+import sys as _sys
 
 __version__ = "0.1.0"
 
@@ -26,12 +27,20 @@ def _one_blas_thread_per_rank() -> None:
 
     Each rank's multithreaded BLAS would otherwise start a thread per core: two ranks on two
     cores ran the 128² ten-particle step in 3.31–3.69 s with two threads each, 3.05 s with one
-    (bench/speedup.sh). Must run before numpy or PETSc load the BLAS, hence here.
+    (bench/speedup.sh). The environment variables act only before numpy or PETSc load the BLAS;
+    a script that imported numpy first (pytest does) already has a thread per core, so OpenBLAS is
+    then told at run time: the two-rank viscoelastic tests ran 4.8× slower without it.
     """
     size = _os.environ.get("OMPI_COMM_WORLD_SIZE") or _os.environ.get("PMI_SIZE") or "1"
-    if size.isdigit() and int(size) > 1:
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-            _os.environ.setdefault(var, "1")
+    if not (size.isdigit() and int(size) > 1):
+        return
+    ours = [var for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS") if var not in _os.environ]
+    for var in ours:
+        _os.environ[var] = "1"
+    if "OPENBLAS_NUM_THREADS" in ours and "OMP_NUM_THREADS" in ours and "numpy" in _sys.modules:
+        from bpf.app.blas import set_openblas_threads
+
+        set_openblas_threads(1)
 
 
 _one_blas_thread_per_rank()

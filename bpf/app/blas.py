@@ -66,3 +66,21 @@ def dgemm_gflops(n: int = 1000, repeats: int = 3) -> float:
         a @ a
         best = min(best, time.perf_counter() - t0)
     return 2.0 * n ** 3 / best / 1e9
+
+
+def set_openblas_threads(n: int) -> int:
+    """Set the thread count of every OpenBLAS mapped into this process (after it was loaded, when
+    the environment variables no longer act); returns how many libraries took it."""
+    import ctypes
+
+    done = 0
+    for path in loaded_blas():
+        if "openblas" not in path:
+            continue
+        try:
+            setter = ctypes.CDLL(path).openblas_set_num_threads
+        except (OSError, AttributeError):
+            continue
+        setter(int(n))
+        done += 1
+    return done
