@@ -20,7 +20,7 @@ configuration without and with it and prints the speed-up and the extra fill (fa
 Output: a table on stdout and a CSV (default bench/results.csv) to compare runs.
 
 Run:  docker/run python3 bench/bench.py [--steps 20] [--only ten64] [--reuse both] [--two-grid both] [--csv FILE]
-      docker/run python3 bench/bench.py --only ten64 --factorisation lu   (LU instead of LDLᵀ; --icntl I=V, --cntl I=V)
+      docker/run python3 bench/bench.py --only ten64 --factorisation lu   (LU instead of LDLᵀ, the default; --icntl I=V, --cntl I=V)
       docker/run mpirun -n 2 python3 bench/bench.py --only ten128
       docker/run python3 bench/bench.py --soak 500      (memory over 500 steps)
 """
@@ -72,7 +72,7 @@ def configurations() -> dict[str, callable]:
 
 SOLVER = {"ordering": "auto", "blr_tolerance": 0.0}
 #: MUMPS settings beyond the case file's (--factorisation, --icntl, --cntl)
-EXPERT = {"symmetric": False, "icntl": (), "cntl": ()}
+EXPERT = {"symmetric": True, "icntl": (), "cntl": ()}
 
 
 def case(nx: int, parts: list[dict], dt: float = 0.005, size: float = 1.0) -> dict:
@@ -229,8 +229,8 @@ def main() -> None:
                     help="also time the same steps through Simulation.run (the CLI's path) and report the ratio")
     ap.add_argument("--ordering", default="auto", help="MUMPS ordering (as [solver] ordering)")
     ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
-    ap.add_argument("--factorisation", choices=("ldlt", "lu"), default="lu",
-                    help="MUMPS LU (the default) or LDLᵀ ([solver] symmetric = true, one process only)")
+    ap.add_argument("--factorisation", choices=("ldlt", "lu"), default="ldlt",
+                    help="MUMPS LDLᵀ (the default, [solver] symmetric = true) or LU")
     ap.add_argument("--icntl", nargs="*", default=[], metavar="I=V", help="MUMPS ICNTL(I) = V overrides")
     ap.add_argument("--cntl", nargs="*", default=[], metavar="I=V", help="MUMPS CNTL(I) = V overrides")
     ap.add_argument("--reuse", choices=("on", "off", "both"), default="on",

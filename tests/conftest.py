@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from mpi4py import MPI
 
 import numpy as np
@@ -17,6 +19,12 @@ def l2_norm(expr, mesh, degree: int = 10) -> float:
     dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": degree})
     local = fem.assemble_scalar(fem.form(ufl.inner(expr, expr) * dx))
     return float(np.sqrt(COMM.allreduce(local, op=MPI.SUM)))
+
+
+@pytest.fixture
+def shared(tmp_path) -> Path:
+    """Rank 0's temporary folder on every rank (a run's files are rank 0's; a restart reads them)."""
+    return Path(COMM.bcast(str(tmp_path)))
 
 
 def pytest_configure(config):

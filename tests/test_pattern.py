@@ -119,23 +119,19 @@ def test_lookahead_must_be_non_negative():
         validate(c)
 
 
-def test_ldlt_gives_lu_s_run_and_is_refused_on_several_ranks(tmp_path):
-    """[solver] symmetric = true (MUMPS LDLᵀ, ICNTL(12) = 1): the same run as LU to round-off on
-    one process, with about half the factor entries; on several ranks a clear error."""
-    if COMM.size > 1:
-        c = sheared_case(True)
-        c["solver"]["symmetric"] = True
-        with pytest.raises(ValueError, match="solver.symmetric = true"):
-            Simulation(c, COMM)
-        return
+def test_ldlt_gives_lu_s_run_on_one_and_two_ranks(shared):
+    """[solver] symmetric = true (MUMPS LDLᵀ, ICNTL(12) = 1, the default): the same run as LU to
+    round-off, with about half the factor entries, on one process and on two ranks (where LDLᵀ
+    needs the explicit zero diagonals: without them a disk's ω was 14 % off)."""
     out, entries = {}, {}
     for symmetric in (False, True):
         c = sheared_case(True)
         c["solver"]["symmetric"] = symmetric
         c["time"]["t_end"] = 4 * c["time"]["dt"]
         sim = Simulation(c, COMM)
-        sim.run(tmp_path / str(symmetric), progress=False)
-        out[symmetric] = np.loadtxt(tmp_path / str(symmetric) / "bulk.csv", delimiter=",", skiprows=1)
+        sim.run(shared / str(symmetric), progress=False)
+        out[symmetric] = COMM.bcast(np.loadtxt(shared / str(symmetric) / "bulk.csv", delimiter=",", skiprows=1)
+                                    if COMM.rank == 0 else None)
         entries[symmetric] = sim.problem.last_timings["factor_entries"]
     np.testing.assert_allclose(out[True][:, 3:5], out[False][:, 3:5], rtol=1e-9, atol=2e-11)
     assert entries[True] < 0.7 * entries[False]

@@ -6,7 +6,6 @@ a manufactured solution of the coupled system, the slowing of a disk, restart an
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -50,12 +49,6 @@ def run(c: dict, out) -> dict[str, np.ndarray]:
 def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
     sim.run(out, progress=False)
     return COMM.bcast(read_series(out / "bulk.csv") if COMM.rank == 0 else None)
-
-
-@pytest.fixture
-def shared(tmp_path) -> Path:
-    """Rank 0's temporary folder on every rank (a run's files are rank 0's; a restart reads them)."""
-    return Path(COMM.bcast(str(tmp_path)))
 
 
 @pytest.mark.parametrize("frame, solver", [((1.3, 0.9, 1.7), {}), ((0.7, 1.6, -0.6), {}),

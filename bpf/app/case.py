@@ -43,8 +43,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "t_end": (float, REQUIRED, "final time; K = round(t_end/dt) steps, rows k = 0..K"),
     },
     "solver": {
-        "symmetric": (bool, False, "MUMPS LDLᵀ (true: half LU's factor entries, 1.2–1.6× faster steps on one "
-                                   "process; not on several ranks) or LU (false)"),
+        "symmetric": (bool, True, "MUMPS LDLᵀ (true: half LU's factor entries and memory, faster steps on one "
+                                  "and two ranks) or LU (false)"),
         "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd (a run warns if MUMPS lacks it)"),
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
         "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),

@@ -232,10 +232,6 @@ class Simulation:
         self.frame = frame_from_case(case, self.fluid)
         viscoelastic = getattr(self.fluid, "viscoelastic", False)
         s = case["solver"]
-        if s["symmetric"] and comm.size > 1:
-            raise ValueError("solver.symmetric = true (MUMPS LDLᵀ) runs on one process only: on several ranks "
-                             "MUMPS's null-pivot detection reports spurious null pivots in the LDLᵀ factorisation "
-                             "of this saddle-point system (measured); set solver.symmetric = false (LU)")
         mumps = MumpsOptions(ordering=ORDERINGS[s["ordering"]], symmetric=s["symmetric"],
                              blr_tolerance=s["blr_tolerance"])
         nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]

@@ -42,6 +42,16 @@ def petsc_aij(
     return mat
 
 
+def zero_diagonal(layout: tuple[int, int], comm: MPI.Comm) -> PETSc.Mat:
+    """A square AIJ block of (local, global) size ``layout`` holding explicit zeros on its diagonal."""
+    n = layout[0]
+    r0 = comm.exscan(n) or 0
+    mat = PETSc.Mat().createAIJ(size=(layout, layout), csr=(np.arange(n + 1, dtype=PETSc.IntType),
+                                np.arange(r0, r0 + n, dtype=PETSc.IntType), np.zeros(n)), comm=comm)
+    mat.assemble()
+    return mat
+
+
 def transpose(mat: PETSc.Mat) -> PETSc.Mat:
     """An assembled explicit transpose of ``mat`` (a new matrix)."""
     out = mat.copy()

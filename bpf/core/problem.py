@@ -24,7 +24,7 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
-from bpf.core.blocks import petsc_aij, space_layout, transpose
+from bpf.core.blocks import petsc_aij, space_layout, transpose, zero_diagonal
 from bpf.constraints.base import Constraint, Instant, layout
 from bpf.fluids import Fluid, Newtonian
 from bpf.core.forms import StokesForms, stokes_forms
@@ -411,6 +411,14 @@ class Assembled:
             system.set(r, c, M)
             system.set(c, r, MT)
             temporary += [M, MT]
+        # explicit zeros on every diagonal the blocks leave empty (pressure, multipliers): on several
+        # ranks PETSc hands MUMPS's LDLᵀ the upper triangle of each owned row from its diagonal entry
+        # on, and a row without one lost its upper entries (a disk's ω was 14 % wrong on two ranks)
+        for f in fields:
+            if (f.name, f.name) not in system.blocks:
+                Z = zero_diagonal(layout[f.name], comm)
+                system.set(f.name, f.name, Z)
+                temporary.append(Z)
         A = system.nest()
         is_rows, _ = A.getNestISs()
         A.convert("aij")

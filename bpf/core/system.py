@@ -72,7 +72,7 @@ class MumpsOptions:
 
     ordering: int | None = None  # ICNTL(7); None lets MUMPS choose
     memory_relaxation: int = 50  # ICNTL(14), percent
-    symmetric: bool = False  # LDLᵀ instead of LU (serial only: see bpf.app.simulation)
+    symmetric: bool = True  # LDLᵀ (half LU's factor; needs the explicit zero diagonals bpf.core.problem stores)
     blr_tolerance: float = 0.0  # > 0: block low-rank factorisation (ICNTL(35), CNTL(7))
     icntl: tuple[tuple[int, int], ...] = ()  # expert overrides ICNTL(i) = v, applied last (benchmarks)
     cntl: tuple[tuple[int, float], ...] = ()  # expert overrides CNTL(i) = v
