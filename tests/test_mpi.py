@@ -16,7 +16,8 @@ from test_cli import TINY
 pytestmark = pytest.mark.serial_only
 HERE = Path(__file__).parent
 PHYSICS = ["test_frame.py", "test_particles.py", "test_rigid.py", "test_simulation.py", "test_pattern.py",
-           "test_correction.py", "test_fluids.py", "test_constraints.py", "test_viscoelastic.py"]
+           "test_correction.py", "test_fluids.py", "test_constraints.py", "test_viscoelastic.py",
+           "test_timestep.py"]
 
 
 def mpirun(*args: str, n: int = 2, cwd: Path = HERE) -> subprocess.CompletedProcess:

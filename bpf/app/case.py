@@ -39,8 +39,15 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "ny": (int, REQUIRED, "elements along y"),
     },
     "time": {
-        "dt": (float, REQUIRED, "time step"),
-        "t_end": (float, REQUIRED, "final time; K = round(t_end/dt) steps, rows k = 0..K"),
+        "dt": (float, REQUIRED, "time step (with adaptive = true: the first step)"),
+        "t_end": (float, REQUIRED, "final time; K = round(t_end/dt) steps, rows k = 0..K (adaptive: the last row at t_end)"),
+        "adaptive": (bool, False, "choose each step from AB2's local error and the rotation and gap limits "
+                                  "(bpf.particles.timeint.next_step); the steps are bulk.csv's dt column"),
+        "tolerance": (float, 1e-5, "adaptive: AB2 local error per step (radians of Θ; minor semi-axes of a centre)"),
+        "dt_min": (float, 0.0, "adaptive: smallest step (0: dt/100)"),
+        "dt_max": (float, 0.0, "adaptive: largest step (0: 10 dt)"),
+        "max_rotation": (float, 0.05, "adaptive: largest rotation of a particle in one step (radians)"),
+        "gap_fraction": (float, 0.2, "adaptive: largest fraction of the smallest gap that may close in one step"),
     },
     "solver": {
         "symmetric": (bool, True, "MUMPS LDLᵀ (true: half LU's factor entries and memory, faster steps on one "
@@ -189,6 +196,7 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
     _ranges(case, errors)
     case["fluid"] = _fluid(raw.get("fluid"), case["frame"], errors)
     _solver(case, errors)
+    _time_step(case, errors)
     case["particle"] = _particles(raw.get("particle", []), errors)
     if errors:
         raise CaseError("invalid case:\n  - " + "\n  - ".join(errors))
@@ -275,6 +283,31 @@ def _ranges(case: dict[str, Any], errors: list[str]) -> None:
         errors.append(f"solver.ordering must be one of {', '.join(ORDERINGS)}, got {ordering!r}"
                       + _suggest(ordering, ORDERINGS))
 
+
+
+def _time_step(case: dict[str, Any], errors: list[str]) -> None:
+    """The adaptive step's limits (resolving dt_min = 0 and dt_max = 0 from dt)."""
+    tc = case["time"]
+    dt = tc.get("dt")
+    if not isinstance(dt, float) or not dt > 0:
+        return
+    if tc.get("dt_min") == 0.0:
+        tc["dt_min"] = dt / 100
+    if tc.get("dt_max") == 0.0:
+        tc["dt_max"] = 10 * dt
+    for key in ("tolerance", "max_rotation", "dt_min", "dt_max"):
+        v = tc.get(key)
+        if isinstance(v, float) and not v > 0:
+            errors.append(f"time.{key} must be positive, got {v!r}")
+    lo, hi = tc.get("dt_min"), tc.get("dt_max")
+    if isinstance(lo, float) and isinstance(hi, float) and not lo <= dt <= hi:
+        errors.append(f"time.dt = {dt:g} must lie in [time.dt_min, time.dt_max] = [{lo:g}, {hi:g}]")
+    g = tc.get("gap_fraction")
+    if isinstance(g, float) and not 0 < g < 1:
+        errors.append(f"time.gap_fraction must lie in (0, 1), got {g!r}")
+    if tc.get("adaptive") is True and case["fluid"].get("model") in VISCOELASTIC_MODELS:
+        errors.append("time.adaptive = true is not available for a viscoelastic [fluid]: the conformation's "
+                      "BDF2 (bpf.core.conformation) takes a fixed step; set time.adaptive = false")
 
 
 def _solver(case: dict[str, Any], errors: list[str]) -> None:

@@ -140,27 +140,35 @@ class FieldWriter:
 class Progress:
     """A bar with step, t and ETA on a terminal; plain periodic lines otherwise (rank 0 only)."""
 
-    def __init__(self, total: int, comm: MPI.Comm, every: float = 10.0, stream: IO[str] = sys.stderr):
-        self.total, self.every, self.stream = total, every, stream
+    def __init__(self, total: int | None, comm: MPI.Comm, every: float = 10.0, stream: IO[str] = sys.stderr,
+                 t_end: float | None = None):
+        """``total`` steps (None with an adaptive step: progress is then t/t_end)."""
+        self.total, self.every, self.stream, self.t_end = total, every, stream, t_end
         self.active = comm.rank == 0
         self.tty = self.active and stream.isatty()
         self.start = self.last = time.monotonic()
 
-    def update(self, step: int, t: float, extra: str = "") -> None:
+    def update(self, step: int, t: float, extra: str = "", last: bool = False) -> None:
         if not self.active:
             return
         now = time.monotonic()
-        done = step / self.total if self.total else 1.0
+        if self.total is not None:
+            done = step / self.total if self.total else 1.0
+            last = last or step == self.total
+            where = f"step {step}/{self.total}  t = {t:.4g}"
+        else:
+            done = t / self.t_end if self.t_end else 1.0
+            where = f"step {step}  t = {t:.4g}/{self.t_end:g}"
         eta = (now - self.start) / done * (1 - done) if done > 0 else float("nan")
-        text = f"step {step}/{self.total}  t = {t:.4g}  ETA {_duration(eta)}  {extra}"
+        text = f"{where}  ETA {_duration(eta)}  {extra}"
         if self.tty:
             width = 24
             bar = "#" * int(round(width * done)) + "-" * (width - int(round(width * done)))
             self.stream.write(f"\r[{bar}] {text}\033[K")
-            if step == self.total:
+            if last:
                 self.stream.write("\n")
             self.stream.flush()
-        elif now - self.last >= self.every or step == self.total or step == 0:
+        elif now - self.last >= self.every or last or step == 0:
             self.stream.write(text + "\n")
             self.stream.flush()
             self.last = now

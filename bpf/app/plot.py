@@ -112,11 +112,21 @@ def full_rotation_period(t: np.ndarray, theta: np.ndarray) -> float:
     return float(t[k - 1] + (target - theta[k - 1]) * (t[k] - t[k - 1]) / (theta[k] - theta[k - 1]))
 
 
+def time_of(run: Run, step: int) -> float:
+    """The time of row ``step`` (bulk.csv's t: steps may vary with [time] adaptive)."""
+    return float(run.bulk["t"][int(np.argmin(np.abs(run.bulk["step"] - step)))])
+
+
+def step_at(run: Run, t: float) -> int:
+    """The step of the row nearest to time t."""
+    return int(run.bulk["step"][int(np.argmin(np.abs(run.bulk["t"] - t)))])
+
+
 def draw_configuration(ax, run: Run, step: int, color: str = "C0") -> None:
     """Particles at ``step`` with the periodic images that enter the frame (sliding shift applied)."""
     frame = run.frame
     L, H = frame.length, frame.height
-    t = step * run.case["time"]["dt"]
+    t = time_of(run, step)
     shift = frame.shift(t)
     for i, p in enumerate(run.particles):
         k = int(np.argmin(np.abs(p["step"] - step)))
@@ -163,7 +173,7 @@ def standard_figures(path: Path | str, out: Path | None = None, jeffery: bool = 
         times = times if times else list(np.linspace(0, t_end, 4))
         fig, axes = plt.subplots(1, len(times), figsize=(2.2 * len(times), 2.4))
         for ax, t in zip(np.atleast_1d(axes), times):
-            draw_configuration(ax, run, int(round(t / run.case["time"]["dt"])))
+            draw_configuration(ax, run, step_at(run, t))
         written.append(save(fig, out / "configurations.png"))
     return written
 
@@ -189,7 +199,7 @@ def shear_rate_field(run: Run, step: int, resolution: int = 200):
     k = [int(np.argmin(np.abs(p["step"] - step))) for p in run.particles]
     parts.state.X = np.array([[p["x"][j], p["y"][j]] for p, j in zip(run.particles, k)]).reshape(-1, 2)
     parts.state.theta = np.array([p["theta"][j] for p, j in zip(run.particles, k)])
-    t = step * case["time"]["dt"]
+    t = time_of(run, step)
     shift = frame.shift(t)
     sol = problem.solve(shift, parts.rings(frame, shift) if len(parts) else None)
     W = fem.functionspace(problem.mesh, ("DG", 2))

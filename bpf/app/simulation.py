@@ -26,11 +26,11 @@ from bpf.core.problem import FrameProblem, Solution
 from bpf.constraints.rigid import RingBlocks
 from bpf.core.stress import BulkStress
 from bpf.core.system import MumpsOptions, SolverError
-from bpf.particles.timeint import Kinematics
+from bpf.particles.timeint import Kinematics, StepLimits, next_step
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
                "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error", "fluid_iterations",
-               "sigma_xy_polymer", "n1_polymer"]
+               "sigma_xy_polymer", "n1_polymer", "dt"]
 PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings", "omega_error"]
 
 
@@ -201,15 +201,16 @@ class RunOutputs:
             fields = FieldWriter(folder, sim.problem.V, sim.problem.Q, sim.conformation)
         return cls(bulk, parts, fields, every, sim.frame.area, sim.frame.shear_rate)
 
-    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float) -> None:
-        """The rows of step k (and its fields every ``fields_every`` steps)."""
+    def write(self, k: int, t: float, sol: "Step", state: Kinematics, gap: float, dt: float) -> None:
+        """The rows of step k (and its fields every ``fields_every`` steps); ``dt``: the step from
+        this row to the next (0 on the last)."""
         st, diss = sol.stress, sol.dissipation
         power = st.sigma_xy * self.shear_rate * self.area + sol.contact_power
         residual = (power - diss) / max(abs(diss), 1e-300)
         tp = sol.polymer if sol.polymer is not None else np.zeros((2, 2))
         self.bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1], st.sigma_yx,
                           diss, residual, gap, sol.sigma_xy_error, sol.n1_error, sol.fine.iterations,
-                          tp[0, 1], tp[0, 0] - tp[1, 1]]])
+                          tp[0, 1], tp[0, 0] - tp[1, 1], dt]])
         if self.particles is not None:
             rig = sol.rigid
             self.particles.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0], rig[i, 1],
@@ -256,8 +257,16 @@ class Simulation:
                 self.coarse_conformation = Conformation(self.coarse.V, self.frame, self.fluid, nx // 2, ny // 2,
                                                         self.coarse.evaluator, log=log)
         self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
-        self.dt = case["time"]["dt"]
-        self.steps = int(round(case["time"]["t_end"] / self.dt))
+        tc = case["time"]
+        self.dt, self.t_end = tc["dt"], tc["t_end"]
+        # a fixed step: K steps, t_k = k Δt; an adaptive one (bpf.particles.timeint.next_step):
+        # Δt is the first step and the count is known at the end
+        self.steps = int(round(self.t_end / self.dt))
+        self.limits = (StepLimits(tc["tolerance"], tc["dt_min"], tc["dt_max"], tc["max_rotation"], tc["gap_fraction"])
+                       if tc["adaptive"] else None)
+        self.h = self.dt  # the step being taken
+        self.gap_prev: float | None = None  # the last row's smallest gap (the gap limit's closing rate)
+        self.step_limits: dict[str, int] = {}  # how often each limit set the adaptive step
         self.warnings = resolution_warnings(case, self.frame, self.problem.h)
         rep = case["repulsion"]
         self.repulsion = Repulsion(rep["stiffness"], rep["range"] * self.problem.h) if rep["enabled"] else None
@@ -294,7 +303,7 @@ class Simulation:
         pattern covers the configurations of those coming steps, not of the next few."""
         shift = self.frame.shift(t)
         rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
-        ahead, step = self.case["solver"]["lookahead"], stride * self.dt
+        ahead, step = self.case["solver"]["lookahead"], stride * self.h
         force = conformation.stokes_rhs() if conformation is not None else None
         return problem.solve(shift, rings, loads, extra,
                              lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh), force=force)
@@ -345,7 +354,7 @@ class Simulation:
 
     def advance_conformation(self, sol: Step, t: float) -> None:
         """cᵏ → cᵏ⁺¹ on each mesh with that mesh's velocity of step k (bpf.core.conformation)."""
-        shift = self.frame.shift(t + self.dt)
+        shift = self.frame.shift(t + self.dt)  # (case.validate: a viscoelastic run has a fixed step)
         if self.conformation is not None:
             self.conformation.advance(sol.u, self.dt, shift)
         if self.coarse_conformation is not None and sol.coarse is not None:
@@ -370,67 +379,111 @@ class Simulation:
         sxy, n1, omega = self.held_errors
         return {"held_errors": np.concatenate([[sxy, n1], omega])}
 
+    def choose_step(self, k: int, t: float, sol: Step, gap: float) -> float:
+        """The step from row k at time t to the next: Δt, or with ``[time] adaptive`` the step
+        bpf.particles.timeint.next_step allows for the velocities just solved; 0 on the last row."""
+        if self.limits is None:
+            return self.dt if k < self.steps else 0.0
+        remaining = self.t_end - t
+        if remaining <= 1e-12 * self.t_end:
+            return 0.0
+        state, n = self.particles.state, len(self.particles)
+        rate, omega_max, gap_rate = None, 0.0, None
+        if n and state.U_prev is not None:
+            U, omega = sol.rigid[:, :2], sol.rigid[:, 2]
+            omega_max = float(np.max(np.abs(omega)))
+            rates = state.acceleration_rates(U, omega)
+            if rates is not None:
+                minor = np.array([e.minor for e in self.particles.shapes])
+                rate = float(max(np.max(np.linalg.norm(rates[0], axis=1) / minor), np.max(np.abs(rates[1]))))
+            if self.gap_prev is not None and np.isfinite(gap) and np.isfinite(self.gap_prev):
+                gap_rate = (gap - self.gap_prev) / state.dt_prev
+        elif n:
+            omega_max = float(np.max(np.abs(sol.rigid[:, 2])))
+        h, reason = next_step(self.limits, self.h, rate, omega_max, gap, gap_rate, remaining)
+        self.step_limits[reason] = self.step_limits.get(reason, 0) + 1
+        return h
+
+    def _clock_arrays(self, t: float) -> dict[str, np.ndarray]:
+        """The time, the step and the last gap, for the checkpoint (an adaptive run resumes exactly)."""
+        return {"t": np.array(t), "h": np.array(self.h),
+                "gap_prev": np.array(np.nan if self.gap_prev is None else self.gap_prev)}
+
+    def _state_arrays(self, t: float) -> dict[str, np.ndarray]:
+        return (self.particles.state.to_arrays() | self._held_arrays() | self._conformation_arrays()
+                | self._clock_arrays(t))
+
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
 
         A checkpoint (particle state and AB2 history before the solve of step k) is written every
         ``output.checkpoint_every`` steps, and always when the run stops early (solver failure,
         overlap, SIGINT/SIGTERM): ``restart=True`` continues from it and reproduces the
-        uninterrupted series.
+        uninterrupted series. With ``[time] adaptive`` the steps vary and K is known at the end.
         """
         comm, frame = self.comm, self.frame
         checkpoint = out / "checkpoint.npz"
-        start = 0
+        start, t = 0, 0.0
         if restart:
-            start = self._restore(checkpoint)
+            start, t = self._restore(checkpoint)
         elif comm.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
             (out / "case.toml").write_text(dumps(self.case))
         comm.barrier()
         outputs = RunOutputs.open(self, out, start if restart else None)
-        bar = Progress(self.steps, comm, self.case["output"]["progress_every"]) if progress else None
+        bar = None
+        if progress:
+            bar = Progress(None if self.limits else self.steps, comm, self.case["output"]["progress_every"],
+                           t_end=self.t_end)
         state = self.particles.state
         ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
-        k, good = start, (start, state.to_arrays() | self._held_arrays() | self._conformation_arrays())  # the last state a restart can resume from
+        k, good = start, (start, self._state_arrays(t))  # the last state a restart can resume from
         est_every = self.case["accuracy"]["estimate_every"]
         written = start - 1  # the last step whose rows are on disk
         with StopSignals() as stop:
+            where = f"at step {k}, t = {t:g}"
             try:
-                self.check_overlap(start * self.dt)
-                for k in range(start, self.steps + 1):
-                    t = k * self.dt
-                    good = (k, state.to_arrays() | self._held_arrays() | self._conformation_arrays())
+                self.check_overlap(t)
+                while True:
+                    where = f"at step {k}, t = {t:g}"
+                    good = (k, self._state_arrays(t))
                     if k % ck_every == 0 or k == start:
                         self._checkpoint(checkpoint, *good)
                     sol = self.solve(t, estimate=k % est_every == 0)
-                    outputs.write(k, t, sol, state, self.check_overlap(t))
+                    gap = self.check_overlap(t)
+                    h = self.choose_step(k, t, sol, gap)
+                    outputs.write(k, t, sol, state, gap, h)
                     written = k
                     self.step_clock.append(time.perf_counter())
                     if bar:
-                        bar.update(k, t, f"sigma_xy = {sol.stress.sigma_xy:.6g}")
-                    if k == self.steps:
+                        bar.update(k, t, f"sigma_xy = {sol.stress.sigma_xy:.6g}", last=h == 0.0)
+                    if h == 0.0:
                         break
+                    self.h, self.gap_prev = h, gap
                     self.advance_conformation(sol, t)
+                    t_next = (k + 1) * self.dt if self.limits is None else (
+                        self.t_end if t + h >= self.t_end * (1 - 1e-12) else t + h)
                     if len(self.particles):
-                        state.advance(sol.rigid[:, :2], sol.rigid[:, 2], self.dt)
-                        state.wrap(frame, frame.shift(t + self.dt))
+                        state.advance(sol.rigid[:, :2], sol.rigid[:, 2], h)
+                        state.wrap(frame, frame.shift(t_next))
+                    k, t, where = k + 1, t_next, f"after step {k}"
                     if stop.requested(comm):
-                        self._checkpoint(checkpoint, k + 1, state.to_arrays() | self._held_arrays() | self._conformation_arrays())
-                        raise Interrupted(f"stopped by {stop.name} after step {k}; "
+                        self._checkpoint(checkpoint, k, self._state_arrays(t))
+                        raise Interrupted(f"stopped by {stop.name} after step {k - 1}; "
                                           f"continue with: python3 -m bpf run --restart {out}")
                     if len(self.particles):
-                        self.check_overlap(t + self.dt)  # before the next solve: stop ahead of the overlap
+                        self.check_overlap(t)  # before the next solve: stop ahead of the overlap
             except (SolverError, OverlapError) as err:
                 # resume from the last good state: the one the failing solve started from, or the
                 # one before the advance that would overlap (its row is rewritten on restart)
                 self._checkpoint(checkpoint, *good)
-                where = f"after step {k}" if written == k else f"at step {k}, t = {k * self.dt:g}"
                 kept = (f"the series up to step {written} and a checkpoint at step {good[0]} are in {out}"
                         if written >= 0 else f"no step was written; a checkpoint at step {good[0]} is in {out}")
                 raise type(err)(f"{err} ({where}); {kept}") from err
             finally:
                 outputs.close()
+        self.steps = k
         summary = self._summary(out, time.monotonic() - wall, start)
         return summary
 
@@ -439,11 +492,12 @@ class Simulation:
         if self.comm.rank == 0:
             save_checkpoint(path, step=np.array(step), **arrays)
 
-    def _restore(self, path: Path) -> int:
+    def _restore(self, path: Path) -> tuple[int, float]:
+        """The checkpoint's state; returns its step and time."""
         if not path.exists():
             raise FileNotFoundError(f"no checkpoint to restart from: {path}")
         data = self.comm.bcast(dict(np.load(path)) if self.comm.rank == 0 else None)
-        state = Kinematics.from_arrays(data)
+        state = Kinematics.from_arrays(data, self.dt)
         if len(state.theta) != len(self.particles):
             raise ValueError(f"{path} holds {len(state.theta)} particles, the case {len(self.particles)}")
         self.particles.state = state
@@ -455,7 +509,15 @@ class Simulation:
         if "held_errors" in data:
             held = np.asarray(data["held_errors"], dtype=float)
             self.held_errors = (float(held[0]), float(held[1]), held[2:].copy())
-        return int(data["step"])
+        k = int(data["step"])
+        if self.limits is None:
+            return k, k * self.dt
+        if "t" not in data:
+            raise ValueError(f"{path} records no time: it is not a checkpoint of an adaptive run ([time] adaptive)")
+        self.h = float(data["h"])
+        gap = float(data["gap_prev"])
+        self.gap_prev = None if np.isnan(gap) else gap
+        return k, float(data["t"])
 
     def _summary(self, out: Path, wall: float, start: int) -> dict[str, Any]:
         """Time averages over ``output.average_window`` (default: the whole run), to summary.json."""
@@ -464,40 +526,58 @@ class Simulation:
                                    "fluid": self.fluid.parameters(), "matrix_viscosity": self.frame.viscosity}
         if self.comm.rank == 0:
             series = read_series(out / "bulk.csv")
-            t0, t1 = self.case["output"]["average_window"] or [0.0, self.steps * self.dt]
+            t0, t1 = self.case["output"]["average_window"] or [0.0, self.t_end if self.limits else self.steps * self.dt]
             window = (series["t"] >= t0 - 1e-12) & (series["t"] <= t1 + 1e-12)
+            if self.limits is not None:
+                dts = series["dt"][series["dt"] > 0]
+                summary["time_step"] = {"adaptive": True, "min": float(dts.min()) if len(dts) else None,
+                                        "mean": float(dts.mean()) if len(dts) else None,
+                                        "max": float(dts.max()) if len(dts) else None,
+                                        "set_by": dict(sorted(self.step_limits.items()))}
+
+            def mean(name: str) -> float:  # rows of a fixed step weigh alike; adaptive ones by the trapezoidal rule
+                v = series[name][window]
+                return float(np.mean(v)) if self.limits is None else time_mean(series["t"][window], v)
+
             tau = self.frame.viscosity * self.frame.shear_rate
             if np.any(window) and tau != 0:
                 # the discretisation errors of the rows are systematic, not independent: the error
                 # bar of a time average is the average of the rows' error bars (NaN: not estimated)
-                sxy_err = float(np.mean(series["sigma_xy_error"][window]))
-                n1_err = float(np.mean(series["n1_error"][window]))
+                sxy_err = float(mean("sigma_xy_error"))
+                n1_err = float(mean("n1_error"))
                 summary.update({
                     "average_window": [t0, t1],
-                    "relative_viscosity": float(np.mean(series["sigma_xy"][window]) / tau),
+                    "relative_viscosity": float(mean("sigma_xy") / tau),
                     "relative_viscosity_error": _finite(sxy_err / abs(tau)),
-                    "mean_sigma_xy": float(np.mean(series["sigma_xy"][window])),
+                    "mean_sigma_xy": float(mean("sigma_xy")),
                     "mean_sigma_xy_error": _finite(sxy_err),
-                    "mean_n1": float(np.mean(series["n1"][window])),
+                    "mean_n1": float(mean("n1")),
                     "mean_n1_error": _finite(n1_err),
-                    "mean_n1_over_eta_gamma_dot": float(np.mean(series["n1"][window]) / tau),
+                    "mean_n1_over_eta_gamma_dot": float(mean("n1") / tau),
                     "area_fraction": float(sum(e.area for e in self.particles.shapes) / self.frame.area),
                     "error_estimate": "two-grid" if self.coarse is not None else "none",
                     "error_floors": dict(FLOOR),
                     "estimate_every": self.case["accuracy"]["estimate_every"],
-                    "mean_fluid_iterations": float(np.mean(series["fluid_iterations"][window])),
+                    "mean_fluid_iterations": float(mean("fluid_iterations")),
                 })
                 if self.conformation is not None:
                     gdot = self.frame.shear_rate
                     summary.update({
                         "weissenberg": self.fluid.weissenberg(gdot),
-                        "mean_sigma_xy_polymer": float(np.mean(series["sigma_xy_polymer"][window])),
-                        "mean_n1_polymer": float(np.mean(series["n1_polymer"][window])),
-                        "first_normal_stress_coefficient": float(np.mean(series["n1"][window]) / gdot ** 2),
+                        "mean_sigma_xy_polymer": float(mean("sigma_xy_polymer")),
+                        "mean_n1_polymer": float(mean("n1_polymer")),
+                        "first_normal_stress_coefficient": float(mean("n1") / gdot ** 2),
                         "first_normal_stress_coefficient_error": _finite(n1_err / gdot ** 2),
                     })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)
+
+
+def time_mean(t: np.ndarray, values: np.ndarray) -> float:
+    """The time average of rows at (unequally spaced) times ``t`` by the trapezoidal rule."""
+    if len(t) < 2 or t[-1] <= t[0]:
+        return float(np.mean(values))
+    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t)) / (t[-1] - t[0]))
 
 
 def _finite(x: float) -> float | None:

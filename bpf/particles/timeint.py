@@ -1,11 +1,18 @@
-"""Particle kinematics: second-order Adams–Bashforth for X and Θ (eqs. 11, 12).
+"""Particle kinematics: second-order Adams–Bashforth for X and Θ (eqs. 11, 12), and its step control.
 
     X^{k+1} = X^k + Δt (3/2 U^k − 1/2 U^{k−1}),   Θ^{k+1} = Θ^k − Δt (3/2 ω^k − 1/2 ω^{k−1}).
 
 The first step has no history and is a forward-Euler step; its O(Δt²) local error keeps the
 scheme globally second order. When a centre leaves the frame it is wrapped by the Lees–Edwards
-map and the stored velocity is shifted by the frame-row velocity difference −n f, so the history
+map and the stored velocities are shifted by the frame-row velocity difference −n f, so the history
 and the next solve refer to the same image of the particle.
+
+With variable steps (``[time] adaptive``) eqs. 11, 12 take their variable-step form: AB2
+integrates the line through (t_{k−1}, U^{k−1}) and (t_k, U^k) over [t_k, t_k + Δt_k]; with
+r = Δt_k/Δt_{k−1} the weights are 1 + r/2 and −r/2 (3/2 and −1/2 at r = 1). Its local error is
+that of the linear interpolant, U''/2 ∫ s (s + Δt_{k−1}) ds = U'' Δt_k² (2Δt_k + 3Δt_{k−1})/12
+(5/12 U'' Δt³ at equal steps), and U'' comes from the last three solved velocities: the step is
+chosen before it is taken, so no step is ever rejected (each costs a factorisation).
 """
 
 from __future__ import annotations
@@ -26,6 +33,10 @@ class Kinematics:
     U_prev: np.ndarray | None = None
     omega_prev: np.ndarray | None = None
     crossings: np.ndarray | None = None  # net upward crossings of Γ3 by each centre
+    dt_prev: float = 0.0  # the step that led from U_prev's time to now (0: no history)
+    U_prev2: np.ndarray | None = None  # the velocities one step before U_prev (the error estimate)
+    omega_prev2: np.ndarray | None = None
+    dt_prev2: float = 0.0
 
     def __post_init__(self) -> None:
         if self.crossings is None:
@@ -33,27 +44,53 @@ class Kinematics:
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         n = len(self.theta)
-        has = self.U_prev is not None
+        has, has2 = self.U_prev is not None, self.U_prev2 is not None
         return {"X": self.X, "theta": self.theta, "crossings": self.crossings,
                 "U_prev": self.U_prev if has else np.zeros((n, 2)),
-                "omega_prev": self.omega_prev if has else np.zeros(n), "has_history": np.array(has)}
+                "omega_prev": self.omega_prev if has else np.zeros(n), "has_history": np.array(has),
+                "U_prev2": self.U_prev2 if has2 else np.zeros((n, 2)),
+                "omega_prev2": self.omega_prev2 if has2 else np.zeros(n), "has_history2": np.array(has2),
+                "dt_prev": np.array(self.dt_prev), "dt_prev2": np.array(self.dt_prev2)}
 
     @classmethod
-    def from_arrays(cls, a) -> "Kinematics":
+    def from_arrays(cls, a, dt: float = 0.0) -> "Kinematics":
+        """The state of ``to_arrays``; ``dt``: the step of a checkpoint written before steps were
+        recorded (fixed-step runs)."""
         has = bool(a["has_history"])
+        has2 = bool(a["has_history2"]) if "has_history2" in a else False
         return cls(np.array(a["X"]), np.array(a["theta"]), np.array(a["U_prev"]) if has else None,
-                   np.array(a["omega_prev"]) if has else None, np.array(a["crossings"]))
+                   np.array(a["omega_prev"]) if has else None, np.array(a["crossings"]),
+                   float(a["dt_prev"]) if "dt_prev" in a else (dt if has else 0.0),
+                   np.array(a["U_prev2"]) if has2 else None, np.array(a["omega_prev2"]) if has2 else None,
+                   float(a["dt_prev2"]) if "dt_prev2" in a else 0.0)
 
     def advance(self, U: np.ndarray, omega: np.ndarray, dt: float) -> None:
-        """One AB2 step (Euler if no history) with the velocities solved at the current state."""
+        """One AB2 step of size ``dt`` (Euler if no history; variable-step weights after a change
+        of step) with the velocities solved at the current state."""
         if self.U_prev is None:
             dX, dtheta = dt * U, -dt * omega
         else:
-            dX = dt * (1.5 * U - 0.5 * self.U_prev)
-            dtheta = -dt * (1.5 * omega - 0.5 * self.omega_prev)
+            r = dt / self.dt_prev
+            a, b = 1.0 + 0.5 * r, 0.5 * r  # 3/2 and 1/2 exactly at r = 1
+            dX = dt * (a * U - b * self.U_prev)
+            dtheta = -dt * (a * omega - b * self.omega_prev)
         self.X = self.X + dX
         self.theta = self.theta + dtheta
+        self.U_prev2, self.omega_prev2, self.dt_prev2 = self.U_prev, self.omega_prev, self.dt_prev
         self.U_prev, self.omega_prev = np.array(U, dtype=float), np.array(omega, dtype=float)
+        self.dt_prev = float(dt)
+
+    def acceleration_rates(self, U: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """U'' (N, 2) and ω'' (N,) from the current and the last two velocities (second divided
+        differences), or None without that history."""
+        if self.U_prev2 is None:
+            return None
+        h1, h2 = self.dt_prev, self.dt_prev2
+
+        def second(f0, f1, f2):
+            return 2.0 * ((f0 - f1) / h1 - (f1 - f2) / h2) / (h1 + h2)
+
+        return second(U, self.U_prev, self.U_prev2), second(omega, self.omega_prev, self.omega_prev2)
 
     def wrap(self, frame: Frame, shift: float) -> np.ndarray:
         """Map centres into the frame at sliding shift Δ; returns the upward crossings n."""
@@ -61,4 +98,54 @@ class Kinematics:
         self.crossings = self.crossings + n
         if self.U_prev is not None:
             self.U_prev = self.U_prev - n[:, None] * frame.jump[None, :]
+        if self.U_prev2 is not None:
+            self.U_prev2 = self.U_prev2 - n[:, None] * frame.jump[None, :]
         return n
+
+
+def ab2_local_error(rate: float, dt: float, dt_prev: float) -> float:
+    """The local error of one variable-step AB2 step of size ``dt`` after ``dt_prev``, for a
+    velocity whose second derivative has size ``rate``: rate·Δt²(2Δt + 3Δt_prev)/12."""
+    return rate * dt * dt * (2.0 * dt + 3.0 * dt_prev) / 12.0
+
+
+@dataclass(frozen=True)
+class StepLimits:
+    """The adaptive step's limits ([time] adaptive): the AB2 local error per step (radians for Θ,
+    minor semi-axes for a centre), the rotation per step, the fraction of the smallest gap that
+    may close in one step, the growth between consecutive steps, and the step's bounds."""
+
+    tolerance: float
+    dt_min: float
+    dt_max: float
+    max_rotation: float
+    gap_fraction: float
+    growth: float = 1.5
+
+
+def next_step(limits: StepLimits, dt_prev: float, error_rate: float | None, omega_max: float,
+              gap: float, gap_rate: float | None, remaining: float) -> tuple[float, str]:
+    """The next step and the limit that set it: the largest step whose AB2 local error
+    (``error_rate`` = max over particles of |U''|/a_minor and |ω''|; None before the history
+    exists, when the step is held) stays within the tolerance, no larger than the rotation and gap
+    limits, ``growth`` × the last step and ``dt_max``, no smaller than ``dt_min``, and landing
+    exactly on the end (``remaining`` = t_end − t; two equal steps instead of a sliver)."""
+    candidates = {"growth": limits.growth * dt_prev, "dt_max": limits.dt_max}
+    if error_rate is None:
+        candidates["history"] = dt_prev
+    elif error_rate > 0:
+        roots = np.roots([2.0 * error_rate, 3.0 * error_rate * dt_prev, 0.0, -12.0 * limits.tolerance])
+        candidates["error"] = float(max(r.real for r in roots if abs(r.imag) < 1e-12 * abs(r) and r.real > 0))
+    if omega_max > 0:
+        candidates["rotation"] = limits.max_rotation / omega_max
+    if gap_rate is not None and gap_rate < 0 and np.isfinite(gap):
+        candidates["gap"] = limits.gap_fraction * gap / -gap_rate
+    reason = min(candidates, key=candidates.get)
+    dt = candidates[reason]
+    if dt < limits.dt_min:
+        dt, reason = limits.dt_min, "dt_min"
+    if dt >= remaining * (1.0 - 1e-9):
+        return remaining, "end"
+    if 2.0 * dt > remaining:
+        return 0.5 * remaining, "end"
+    return dt, reason

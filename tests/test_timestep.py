@@ -1,0 +1,214 @@
+"""The adaptive time step (bpf.particles.timeint, [time] adaptive): variable-step AB2 is second
+order and its local-error estimate is exact where it should be, the step honours every limit, and
+an adaptive run lands on t_end, records its steps, restarts exactly and is as accurate as its
+tolerance says against fixed small steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import COMM
+from bpf.app.case import CaseError, validate
+from bpf.app.io import read_series
+from bpf.app.simulation import Simulation, time_mean
+from bpf.particles.timeint import Kinematics, StepLimits, ab2_local_error, next_step
+
+LIMITS = StepLimits(tolerance=1e-6, dt_min=1e-4, dt_max=0.5, max_rotation=0.05, gap_fraction=0.2)
+
+
+def velocity(t):
+    """A prescribed smooth rigid-body velocity history (U: (1, 2), ω: (1,))."""
+    return np.array([[np.sin(t), np.cos(2 * t)]]), np.array([np.cos(t) + 0.3 * t])
+
+
+def integrate(steps: np.ndarray) -> Kinematics:
+    k = Kinematics(np.zeros((1, 2)), np.zeros(1))
+    t = 0.0
+    for h in steps:
+        k.advance(*velocity(t), h)
+        t += h
+    return k
+
+
+def test_variable_step_ab2_is_second_order():
+    """X' = U(t), Θ' = −ω(t) over a fixed non-uniform pattern of 40 steps (ratios 0.6–1.6), each
+    split into 2, 4, 8: the end errors fall by 4 each time (orders 1.93, 1.96 measured). Equal steps
+    reproduce eqs. 11, 12 bit for bit."""
+    rng = np.random.default_rng(3)
+    pattern = rng.uniform(0.6, 1.6, 40)
+    pattern *= 2.0 / pattern.sum()  # to t = 2
+    exact_X = np.array([1 - np.cos(2.0), np.sin(4.0) / 2])
+    exact_theta = -(np.sin(2.0) + 0.15 * 4.0)
+    errors = []
+    for m in (2, 4, 8):
+        k = integrate(np.repeat(pattern / m, m))
+        errors.append(max(np.max(np.abs(k.X[0] - exact_X)), abs(k.theta[0] - exact_theta)))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 1.9), (errors, orders)
+    dt = 0.1
+    k = integrate([dt] * 3)
+    X, th = np.zeros((1, 2)), np.zeros(1)
+    U, w = velocity(0.0)
+    X, th = X + dt * U, th - dt * w
+    for j in (1, 2):
+        U1, w1 = velocity(j * dt)
+        U0, w0 = velocity((j - 1) * dt)
+        X, th = X + dt * (1.5 * U1 - 0.5 * U0), th - dt * (1.5 * w1 - 0.5 * w0)
+    assert np.array_equal(k.X, X) and np.array_equal(k.theta, th)
+
+
+def test_local_error_estimate_is_exact_for_a_quadratic_velocity():
+    """For U quadratic in t the divided differences give U'' exactly, and the AB2 local error is
+    exactly U'' Δt²(2Δt + 3Δt_prev)/12 (the error of the linear interpolant): the predicted and
+    the actual error of one step agree to round-off, for unequal previous steps."""
+    c = np.array([0.3, -1.1, 0.7])  # U = c0 + c1 t + c2 t², along x; ω the same
+
+    def f(t):
+        v = c[0] + c[1] * t + c[2] * t * t
+        return np.array([[v, 0.0]]), np.array([v])
+
+    k = Kinematics(np.zeros((1, 2)), np.zeros(1))
+    times = [0.0, 0.13, 0.2]
+    k.advance(*f(times[0]), times[1] - times[0])
+    k.advance(*f(times[1]), times[2] - times[1])
+    U, w = f(times[2])
+    rates = k.acceleration_rates(U, w)
+    assert rates[0][0, 0] == pytest.approx(2 * c[2], rel=1e-12) and rates[1][0] == pytest.approx(2 * c[2], rel=1e-12)
+    x_before, h = k.X[0, 0], 0.11
+    k.advance(U, w, h)
+    t0, t1 = times[2], times[2] + h
+    exact = c[0] * h + c[1] * (t1 ** 2 - t0 ** 2) / 2 + c[2] * (t1 ** 3 - t0 ** 3) / 3
+    actual = exact - (k.X[0, 0] - x_before)
+    assert actual == pytest.approx(ab2_local_error(2 * c[2], h, times[2] - times[1]), rel=1e-9)
+
+
+def test_next_step_honours_each_limit():
+    h = 0.01
+    dt, why = next_step(LIMITS, h, None, 0.0, np.inf, None, 10.0)
+    assert (dt, why) == (h, "history")  # no U'' yet: the step is held
+    dt, why = next_step(LIMITS, h, 0.0, 0.0, np.inf, None, 10.0)
+    assert (dt, why) == (pytest.approx(1.5 * h), "growth")
+    dt, why = next_step(LIMITS, 0.02, 50.0, 0.0, np.inf, None, 10.0)
+    assert why == "error" and ab2_local_error(50.0, dt, 0.02) == pytest.approx(LIMITS.tolerance, rel=1e-9)
+    dt, why = next_step(LIMITS, 0.02, 1e-6, 2.0, np.inf, None, 10.0)
+    assert (dt, why) == (pytest.approx(0.05 / 2.0), "rotation")
+    dt, why = next_step(LIMITS, 0.02, 1e-6, 0.0, 0.004, -0.1, 10.0)
+    assert (dt, why) == (pytest.approx(0.2 * 0.004 / 0.1), "gap")
+    assert next_step(LIMITS, 0.02, 1e-6, 0.0, 0.004, +0.1, 10.0)[1] == "growth"  # an opening gap sets no limit
+    assert next_step(LIMITS, 0.4, 0.0, 0.0, np.inf, None, 10.0) == (0.5, "dt_max")
+    assert next_step(LIMITS, 0.02, 1e9, 0.0, np.inf, None, 10.0) == (1e-4, "dt_min")
+    assert next_step(LIMITS, 0.02, 0.0, 0.0, np.inf, None, 0.025) == (0.025, "end")
+    assert next_step(LIMITS, 0.02, 0.0, 0.0, np.inf, None, 0.04) == (0.02, "end")  # two equal steps, no sliver
+
+
+def test_time_mean_is_the_trapezoidal_rule():
+    t = np.array([0.0, 0.1, 0.5, 0.6, 2.0])
+    assert time_mean(t, 3 * t + 1) == pytest.approx(4.0, rel=1e-14)  # exact for a linear series
+
+
+def ellipse_case(dt: float, t_end: float, adaptive: bool, **time) -> dict:
+    raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+           "mesh": {"nx": 8, "ny": 8},
+           "time": {"dt": dt, "t_end": t_end, "adaptive": adaptive, **time},
+           "particle": [{"center": [0.5, 0.45], "semi_axes": [0.3, 0.1], "theta": 0.2},
+                        {"center": [0.2, 0.95], "semi_axes": [0.1, 0.1]}],  # across the sliding edge
+           "accuracy": {"two_grid": False}}
+    return validate(raw)
+
+
+def run(case: dict, out):
+    summary = Simulation(case, COMM).run(out, progress=False)
+    series = COMM.bcast((read_series(out / "bulk.csv"), read_series(out / "particles.csv")) if COMM.rank == 0 else None)
+    return summary, *series
+
+
+def test_adaptive_run_lands_on_t_end_and_records_its_steps(shared):
+    summary, bulk, parts = run(ellipse_case(0.05, 2.0, True, tolerance=1e-5), shared / "a")
+    t, dt = bulk["t"], bulk["dt"]
+    assert t[-1] == 2.0 and dt[-1] == 0.0
+    np.testing.assert_allclose(dt[:-1], np.diff(t), rtol=0, atol=1e-14)
+    assert dt[:-1].max() > 2 * dt[:-1].min()  # the step did adapt
+    assert summary["steps"] == len(t) - 1
+    assert sum(summary["time_step"]["set_by"].values()) == len(t) - 1
+    assert summary["mean_sigma_xy"] == pytest.approx(time_mean(t, bulk["sigma_xy"]), rel=1e-14)
+
+
+def smooth_case(dt: float, adaptive: bool, **time) -> dict:
+    """One ellipse whose velocity is smooth in time: no wall model (its inward offsets change where
+    a point crosses into another element, which a disk of radius 0.8 h on this mesh shows as a
+    non-convergent Θ even with fixed steps)."""
+    c = ellipse_case(dt, 3.0, adaptive, **time)
+    c["particle"] = c["particle"][:1]
+    c["collocation"]["wall_correction"] = False
+    return c
+
+
+def test_adaptive_steps_meet_their_tolerance_against_fixed_small_steps(shared):
+    """Θ and the centre at t = 3 against fixed Δt = 0.00125: the adaptive run's error stays
+    within its summed local tolerances (steps × tolerance) and falls with the tolerance. (Against
+    a fixed step with as many steps it is no better here: the lattice ripple of ω on this coarse
+    mesh dominates the estimate of U''; see the README's Performance section.)"""
+    ref = run(smooth_case(0.00125, False), shared / "ref")[2]
+
+    def error(parts):
+        a, b = parts["step"] == parts["step"].max(), ref["step"] == ref["step"].max()
+        return max(np.max(np.abs(parts["theta"][a] - ref["theta"][b])),
+                   np.max(np.hypot(parts["x"][a] - ref["x"][b], parts["y"][a] - ref["y"][b])) / 0.1)
+
+    errors, steps = [], []
+    for tol in (1e-4, 1e-5, 1e-6):
+        summary, bulk, parts = run(smooth_case(0.02, True, tolerance=tol), shared / f"tol{tol}")
+        errors.append(error(parts))
+        steps.append(summary["steps"])
+        assert errors[-1] < summary["steps"] * tol, (tol, errors[-1], summary["steps"])
+    assert errors[2] < errors[1] < errors[0], errors
+    assert steps[0] < steps[1] < steps[2], steps
+
+
+def test_adaptive_restart_continues_exactly(shared):
+    """A run stopped after its checkpoint of step k (as a crash would) and restarted reproduces
+    the uninterrupted adaptive run, step sizes included: the checkpoint holds t, the step, the last
+    gap and both previous velocities."""
+    c = ellipse_case(0.05, 1.5, True, tolerance=1e-5)
+    c["output"]["checkpoint_every"] = 1
+    full = run(c, shared / "full")[1]
+    stop_at = len(full["t"]) // 2
+
+    class Crash(Exception):
+        pass
+
+    cut = Simulation(c, COMM)
+    choose = cut.choose_step
+
+    def crash_at(k, t, sol, gap):
+        if k == stop_at:
+            raise Crash
+        return choose(k, t, sol, gap)
+
+    cut.choose_step = crash_at
+    with pytest.raises(Crash):
+        cut.run(shared / "cut", progress=False)
+    Simulation(c, COMM).run(shared / "cut", progress=False, restart=True)
+    again = COMM.bcast(read_series(shared / "cut" / "bulk.csv") if COMM.rank == 0 else None)
+    assert len(again["t"]) == len(full["t"])
+    # the restart analyses afresh where the uninterrupted run reused its pattern: round-off of
+    # 1e-15, which the divided differences for U'' (over a squared step) lift to ~1e-9 in the steps
+    for name in ("t", "dt", "sigma_xy", "min_gap"):
+        np.testing.assert_allclose(again[name], full[name], rtol=1e-8, atol=1e-10)
+
+
+def test_bad_adaptive_settings_are_named():
+    with pytest.raises(CaseError, match="time.gap_fraction must lie in"):
+        ellipse_case(0.05, 1.0, True, gap_fraction=1.5)
+    with pytest.raises(CaseError, match=r"time.dt = 0.05 must lie in \[time.dt_min, time.dt_max\]"):
+        ellipse_case(0.05, 1.0, True, dt_max=0.01)
+    with pytest.raises(CaseError, match="time.tolerance must be positive"):
+        ellipse_case(0.05, 1.0, True, tolerance=0.0)
+    raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0},
+           "fluid": {"model": "oldroyd_b", "solvent_viscosity": 0.5, "polymer_viscosity": 0.5, "relaxation_time": 1.0},
+           "mesh": {"nx": 4, "ny": 4}, "time": {"dt": 0.1, "t_end": 1.0, "adaptive": True}}
+    with pytest.raises(CaseError, match="time.adaptive = true is not available for a viscoelastic"):
+        validate(raw)
+    c = ellipse_case(0.05, 1.0, False)
+    assert (c["time"]["dt_min"], c["time"]["dt_max"]) == (0.0005, 0.5)  # 0 resolves to dt/100 and 10 dt
