@@ -71,7 +71,7 @@ def main() -> None:
             cases[f"{sname}_{fname}"] = case(fluid, single(axes), nx, dt_single, t_single)
         for sname, axes in TEN.items():
             cases[f"{sname}_{fname}"] = case(fluid, ten(axes), nx, dt_ten, t_ten)
-    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
     # the law

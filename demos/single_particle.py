@@ -62,7 +62,7 @@ def main() -> None:
     else:
         ratios, nx, dt = PERIOD_RATIOS, 64, 0.02
         cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1)) for r in ratios}
-    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {f"a_s = {r:g}": load_run(root / f"as{r:g}") for r in ratios if (root / f"as{r:g}" / "bulk.csv").exists()}
     shown = {k: v for k, v in runs.items() if float(k.split("=")[1]) in FIGURE_RATIOS}
 

@@ -59,7 +59,7 @@ def main() -> None:
     nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
     spacing = args.spacing
     cases = {name: case(axes, nx, dt, t_end, args.repulsion, spacing) for name, axes in SHAPES.items()}
-    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
     fig, axes = plt.subplots(1, 2, figsize=(6, 3))

@@ -40,7 +40,7 @@ def main() -> None:
     nx, dt, t_end = (16, 0.1, 1.0) if args.quick else (64, 0.02, 10.0)  # from scripts/orbit_convergence.py
     cases = {name: case(ELLIPSE, th, nx, dt, t_end) for name, th in THETA2.items()}
     cases["disks"] = case(DISK, 0.0, nx, dt, t_end)
-    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
+    codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
     times = np.linspace(0, t_end, 5)

@@ -80,7 +80,7 @@ def main() -> None:
         if wi <= TEN_MAX_WI:
             cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt, t_ten, 20)
     if not args.plot_only:
-        run_cases(cases, root, workers=args.workers, reuse_complete=args.reuse)
+        run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 
     fig, axes = plt.subplots(2, 2, figsize=(10, 6))

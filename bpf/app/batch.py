@@ -68,10 +68,11 @@ def _same_case(path: Path, resolved: dict) -> bool:
 
 
 def demo_parser(doc: str) -> argparse.ArgumentParser:
-    """The command line every demo shares: --quick, --workers, --plot-only."""
+    """The command line every demo shares: --quick, --workers, --ranks, --plot-only, --reuse."""
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="coarse mesh, short time: a smoke test")
-    ap.add_argument("--workers", type=int, default=2, help="runs side by side (one process each)")
+    ap.add_argument("--workers", type=int, default=2, help="runs side by side (one process each, or --ranks)")
+    ap.add_argument("--ranks", type=int, default=1, help="MPI ranks per run (mpirun -n RANKS)")
     ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
     ap.add_argument("--reuse", action="store_true",
                     help="keep run folders that already hold a finished run of the same case (resume a demo)")
