@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# bench/blas_flavours.sh [CONFIG] [STEPS] — the same bench configuration with each BLAS flavour
+# [BPF_BLAS_FLAVOURS="..."] bench/blas_flavours.sh [CONFIG] [STEPS] — the same bench configuration with each BLAS flavour
 # Debian 13 packages (issue 14: OpenBLAS pthread / OpenMP, BLIS pthread / OpenMP), one process with
 # two threads and two ranks with one thread each, back to back in one run.
 #
@@ -14,7 +14,7 @@ config=${1:-ten64}
 steps=${2:-10}
 lib=/usr/lib/x86_64-linux-gnu
 csv=bench/results_blas_flavours.csv
-for flavour in openblas-pthread openblas-openmp blis-pthread blis-openmp; do
+for flavour in ${BPF_BLAS_FLAVOURS:-openblas-pthread openblas-openmp blis-pthread blis-openmp}; do
     [ -e "$lib/$flavour/libblas.so.3" ] || { echo "skipped $flavour: not installed" >&2; continue; }
     # BLIS reads BLIS_NUM_THREADS (default 1), OpenBLAS OPENBLAS_NUM_THREADS / OMP_NUM_THREADS
     echo "== $flavour, one process, two threads"
