@@ -10,14 +10,13 @@ and adaptive steps at three tolerances:
   t = 3 and the time average of ⟨σ_xy⟩.
 
 Run:  docker/run python3 scripts/adaptive_step.py [--only single ten]
-Writes results/adaptive_step.csv (one row per run: steps, wall time, the quantities and their
-differences from the reference).
+Writes results/adaptive_step_{single,ten}.csv (one row per run: steps, wall time, the quantities
+and their differences from the reference).
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import shutil
 import sys
 from pathlib import Path
@@ -30,7 +29,7 @@ from single_particle import case as single_case  # noqa: E402
 from ten_particles import case as ten_case  # noqa: E402
 
 from bpf.app.case import validate  # noqa: E402
-from bpf.app.io import read_series  # noqa: E402
+from bpf.app.io import read_series, write_rows  # noqa: E402
 from bpf.app.plot import full_rotation_period  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402
 from bpf.particles.correction import window_mean  # noqa: E402
@@ -89,13 +88,9 @@ def main() -> None:
             rows.append(row)
             print(", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in row.items()),
                   flush=True)
-    fields = list(dict.fromkeys(k for r in rows for k in r))
-    path = Path("results/adaptive_step.csv")
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
-    print(f"wrote {path}")
+    for name in args.only:
+        path = write_rows(Path(f"results/adaptive_step_{name}.csv"), [r for r in rows if r["problem"] == name])
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":

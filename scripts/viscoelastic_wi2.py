@@ -1,0 +1,60 @@
+"""Why the ten-disk Oldroyd-B frame fails at Wi = 2 (issue 13): the demo's case with a smaller step
+or a finer mesh, in both representations, to t = 8 (the demo's runs fail at t = 6.6 and 7.2).
+
+The frame of demos/viscoelastic.py (ten disks r = 0.1, φ = 31 %, β = 0.5, λ = 2, repulsion on),
+without the two-grid estimate (a failure is the fine mesh's). Each run is one line of
+results/viscoelastic_wi2.csv: how far it got (t_end reached, or the time and the error of the
+stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ_xy⟩ and N1 at the
+last row and the smallest gap seen.
+
+Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2]
+      (default runs: 48:0.0125:log 48:0.0125:c)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "demos"))
+from viscoelastic import TEN_DISKS, case, conformation_trace, ten  # noqa: E402
+
+from bpf.app.batch import run_cases  # noqa: E402
+from bpf.app.io import read_series, write_rows  # noqa: E402
+
+T_END = 8.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", nargs="*", default=["48:0.0125:log", "48:0.0125:c"])
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    root = Path("out/viscoelastic_wi2")
+    cases = {}
+    for spec in args.runs:
+        nx, dt, rep = spec.split(":")
+        c = case(2.0, ten(TEN_DISKS), int(nx), float(dt), T_END, 20, log=rep == "log")
+        c["accuracy"] = {"two_grid": False}
+        cases[f"nx{nx}_dt{dt}_{rep}"] = c
+    codes = run_cases(cases, root, workers=args.workers)
+    rows = []
+    for name, code in codes.items():
+        folder = root / name
+        bulk = read_series(folder / "bulk.csv")
+        log = (folder / "run.log").read_text().strip().splitlines()
+        _, trace, step = conformation_trace(folder)
+        rows.append({"run": name, "exit": code, "t_reached": float(bulk["t"][-1]),
+                     "stop": "" if code == 0 else (log[-1][:200] if log else ""),
+                     "max_tr_c_at_checkpoint": float(np.max(trace)), "checkpoint_step": step,
+                     "sigma_xy_last": float(bulk["sigma_xy"][-1]), "n1_last": float(bulk["n1"][-1]),
+                     "min_gap": float(np.min(bulk["min_gap"]))})
+        print(rows[-1], flush=True)
+    print(f"wrote {write_rows(Path('results/viscoelastic_wi2.csv'), rows)}")
+
+
+if __name__ == "__main__":
+    main()
