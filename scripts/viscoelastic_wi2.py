@@ -5,9 +5,9 @@ The frame of demos/viscoelastic.py (ten disks r = 0.1, φ = 31 %, β = 0.5, λ =
 without the two-grid estimate (a failure is the fine mesh's). Each run is one line of
 results/viscoelastic_wi2.csv: how far it got (t_end reached, or the time and the error of the
 stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ_xy⟩ and N1 at the
-last row and the smallest gap seen.
+last row and their means over the rows, and the smallest gap seen.
 
-Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2]
+Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2] [--report]
       (default runs: 48:0.0125:log 48:0.0125:c)
 """
 
@@ -32,6 +32,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="*", default=["48:0.0125:log", "48:0.0125:c"])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--report", action="store_true", help="only tabulate the runs already in out/viscoelastic_wi2")
     args = ap.parse_args()
     root = Path("out/viscoelastic_wi2")
     cases = {}
@@ -40,17 +41,23 @@ def main() -> None:
         c = case(2.0, ten(TEN_DISKS), int(nx), float(dt), T_END, 20, log=rep == "log")
         c["accuracy"] = {"two_grid": False}
         cases[f"nx{nx}_dt{dt}_{rep}"] = c
-    codes = run_cases(cases, root, workers=args.workers)
+    codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
+             else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
     rows = []
     for name, code in codes.items():
         folder = root / name
         bulk = read_series(folder / "bulk.csv")
         log = (folder / "run.log").read_text().strip().splitlines()
         _, trace, step = conformation_trace(folder)
+        if cases[name]["solver"]["log_conformation"]:  # the checkpoint holds ψ = log c: tr c = Σ e^μ(ψ)
+            psi = np.load(folder / "checkpoint.npz")["conformation_c"].reshape(-1, 5)[:, 2:]
+            m, r = 0.5 * (psi[:, 0] + psi[:, 2]), np.hypot(0.5 * (psi[:, 0] - psi[:, 2]), psi[:, 1])
+            trace = np.exp(m + r) + np.exp(m - r)
         rows.append({"run": name, "exit": code, "t_reached": float(bulk["t"][-1]),
                      "stop": "" if code == 0 else (log[-1][:200] if log else ""),
                      "max_tr_c_at_checkpoint": float(np.max(trace)), "checkpoint_step": step,
                      "sigma_xy_last": float(bulk["sigma_xy"][-1]), "n1_last": float(bulk["n1"][-1]),
+                     "mean_sigma_xy": float(np.mean(bulk["sigma_xy"])), "mean_n1": float(np.mean(bulk["n1"])),
                      "min_gap": float(np.min(bulk["min_gap"]))})
         print(rows[-1], flush=True)
     print(f"wrote {write_rows(Path('results/viscoelastic_wi2.csv'), rows)}")
