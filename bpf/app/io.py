@@ -21,11 +21,13 @@ class CsvSeries:
     """A CSV file written by rank 0, one flushed row at a time (a crash keeps what was written)."""
 
     def __init__(self, path: Path, header: Sequence[str], comm: MPI.Comm, resume_at: int | None = None):
-        """Create ``path``, or with ``resume_at`` keep its rows with step < resume_at and append."""
+        """Create ``path``, or with ``resume_at`` keep its rows with step < resume_at and append
+        (rows of a run written before columns were added get "nan" in them)."""
         self.comm, self.header = comm, list(header)
         self._file: IO[str] | None = None
         if comm.rank == 0:
             kept = [] if resume_at is None else truncated_rows(path, resume_at)
+            kept = [r + ["nan"] * (len(self.header) - len(r)) for r in kept]
             self._file = open(path, "w", newline="")
             self._writer = csv.writer(self._file)
             self._writer.writerow(self.header)
