@@ -144,3 +144,32 @@ def test_demo_quick(tmp_path, demo, extra, figures):
     assert f"outputs and figures in out/{name}" in r.stdout
     for name in figures:
         assert (folder / name).stat().st_size > 5000
+
+
+def test_run_cases_starts_the_longest_runs_first(tmp_path, monkeypatch):
+    """Cases side by side start in order of steps × cells, so the longest is not left running
+    alone at the end (the single-particle demo's a_s = 5 run did: 280 s on one of two cores)."""
+    from bpf.app import batch
+
+    started = []
+
+    class Done:
+        returncode = 0
+
+        def __init__(self, cmd, **kwargs):
+            started.append(Path(cmd[cmd.index("run") + 1]).parent.name)
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(batch.subprocess, "Popen", Done)
+    monkeypatch.setattr(batch.time, "sleep", lambda s: None)
+
+    def case(nx, t_end):
+        return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+                "mesh": {"nx": nx, "ny": nx}, "time": {"dt": 0.1, "t_end": t_end}}
+
+    cases = {"short": case(8, 1.0), "long": case(8, 5.0), "fine": case(16, 2.0), "middle": case(8, 3.0)}
+    codes = batch.run_cases(cases, tmp_path, workers=2)
+    assert started == ["fine", "long", "middle", "short"]  # 512, 320, 192, 64 step-cells
+    assert codes == dict.fromkeys(cases, 0)

@@ -15,7 +15,8 @@ from bpf.app.case import dumps, validate
 
 def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: int = 1,
               reuse_complete: bool = False) -> dict[str, int]:
-    """Run every case into ``root/<name>``; returns the exit code per case (0: complete).
+    """Run every case into ``root/<name>``, the longest (by ``estimated_cost``) first; returns the
+    exit code per case (0: complete).
 
     Each case file is validated first, so a bad demo fails before anything runs. A case that
     stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
@@ -23,9 +24,10 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
     very same resolved case is kept and not run again (long studies can be resumed).
     """
     root.mkdir(parents=True, exist_ok=True)
-    queue, codes = [], {}
+    queue, codes, cost = [], {}, {}
     for name, case in cases.items():
         resolved = validate(case)
+        cost[name] = estimated_cost(resolved)
         text = dumps(resolved)
         folder = root / name
         if reuse_complete and (folder / "summary.json").exists() and _same_case(folder / "input.toml", resolved):
@@ -35,6 +37,7 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "input.toml").write_text(text)
         queue.append((name, folder))
+    queue.sort(key=lambda item: -cost[item[0]])  # longest first: no long run is left alone at the end
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     running: dict[str, tuple[subprocess.Popen, float]] = {}
     total, start = len(queue) + len(codes), time.monotonic()
@@ -57,6 +60,12 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
                 print(f"[{len(codes)}/{total}] {name}: {status} in {time.monotonic() - t0:.0f} s "
                       f"(elapsed {time.monotonic() - start:.0f} s)", flush=True)
     return codes
+
+
+def estimated_cost(case: dict) -> float:
+    """A run's relative cost, to order the queue: steps × mesh cells (only the order matters)."""
+    steps = case["time"]["t_end"] / case["time"]["dt"]
+    return steps * case["mesh"]["nx"] * case["mesh"]["ny"]
 
 
 def _same_case(path: Path, resolved: dict) -> bool:
