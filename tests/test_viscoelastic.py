@@ -233,7 +233,7 @@ def test_restart_continues_the_conformation_exactly(shared):
     the checkpoint holds c, its previous step and the previous velocity (by original cell)."""
     full = case(OLDROYD_B, PARTICLES, nx=8, dt=0.05, t_end=0.4, output={"checkpoint_every": 1})
     Simulation(full, COMM).run(shared / "full", progress=False)
-    Simulation(dict(full, time={"dt": 0.05, "t_end": 0.2}), COMM).run(shared / "cut", progress=False)
+    Simulation(dict(full, time=dict(full["time"], t_end=0.2)), COMM).run(shared / "cut", progress=False)
     Simulation(full, COMM).run(shared / "cut", progress=False, restart=True)
     for name in ("bulk.csv", "particles.csv"):
         a, b = read_series(shared / "full" / name), read_series(shared / "cut" / name)
