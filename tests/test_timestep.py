@@ -11,7 +11,8 @@ import pytest
 from conftest import COMM
 from bpf.app.case import CaseError, validate
 from bpf.app.io import read_series
-from bpf.app.simulation import Simulation, time_mean
+from bpf.app.simulation import Simulation
+from bpf.particles.correction import window_mean
 from bpf.particles.timeint import Kinematics, StepLimits, ab2_local_error, next_step
 
 LIMITS = StepLimits(tolerance=1e-6, dt_min=1e-4, dt_max=0.5, max_rotation=0.05, gap_fraction=0.2)
@@ -102,9 +103,9 @@ def test_next_step_honours_each_limit():
     assert next_step(LIMITS, 0.02, 0.0, 0.0, np.inf, None, 0.04) == (0.02, "end")  # two equal steps, no sliver
 
 
-def test_time_mean_is_the_trapezoidal_rule():
+def test_time_mean_of_unequal_rows_is_the_trapezoidal_rule():
     t = np.array([0.0, 0.1, 0.5, 0.6, 2.0])
-    assert time_mean(t, 3 * t + 1) == pytest.approx(4.0, rel=1e-14)  # exact for a linear series
+    assert window_mean(t, 3 * t + 1, t[0], t[-1]) == pytest.approx(4.0, rel=1e-14)  # exact for a linear series
 
 
 def ellipse_case(dt: float, t_end: float, adaptive: bool, **time) -> dict:
@@ -131,7 +132,7 @@ def test_adaptive_run_lands_on_t_end_and_records_its_steps(shared):
     assert dt[:-1].max() > 2 * dt[:-1].min()  # the step did adapt
     assert summary["steps"] == len(t) - 1
     assert sum(summary["time_step"]["set_by"].values()) == len(t) - 1
-    assert summary["mean_sigma_xy"] == pytest.approx(time_mean(t, bulk["sigma_xy"]), rel=1e-14)
+    assert summary["mean_sigma_xy"] == pytest.approx(window_mean(t, bulk["sigma_xy"], t[0], t[-1]), rel=1e-14)
 
 
 def smooth_case(dt: float, adaptive: bool, **time) -> dict:

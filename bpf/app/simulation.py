@@ -21,7 +21,7 @@ from bpf.core.nonlinear import FluidIteration
 from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
 from bpf.particles.shapes import Ellipse, collocation_count
 from bpf.particles.contact import Repulsion, near_contacts
-from bpf.particles.correction import FLOOR, corrected_points, extrapolate, step_errors
+from bpf.particles.correction import FLOOR, corrected_points, extrapolate, step_errors, window_mean
 from bpf.core.problem import FrameProblem, Solution
 from bpf.constraints.rigid import RingBlocks
 from bpf.core.stress import BulkStress
@@ -264,7 +264,6 @@ class Simulation:
         self.steps = int(round(self.t_end / self.dt))
         self.limits = (StepLimits(tc["tolerance"], tc["dt_min"], tc["dt_max"], tc["max_rotation"], tc["gap_fraction"])
                        if tc["adaptive"] else None)
-        self.h = self.dt  # the step being taken
         self.gap_prev: float | None = None  # the last row's smallest gap (the gap limit's closing rate)
         self.step_limits: dict[str, int] = {}  # how often each limit set the adaptive step
         self.warnings = resolution_warnings(case, self.frame, self.problem.h)
@@ -273,6 +272,11 @@ class Simulation:
         self._contacts_cache: tuple[tuple, Any] | None = None
         self.held_errors: tuple[float, float, np.ndarray] | None = None  # last two-grid error bars
         self.step_clock: list[float] = []  # perf_counter() when each step's rows were written (benchmarks)
+
+    @property
+    def h(self) -> float:
+        """The last step taken (Δt before the first): the AB2 history's own ``dt_prev``."""
+        return self.particles.state.dt_prev or self.dt
 
     def contacts(self, t: float):
         """Near contacts and the smallest gap at time t for the current particle state (cached
@@ -389,25 +393,23 @@ class Simulation:
             return 0.0
         state, n = self.particles.state, len(self.particles)
         rate, omega_max, gap_rate = None, 0.0, None
+        if n:
+            omega_max = float(np.max(np.abs(sol.rigid[:, 2])))
         if n and state.U_prev is not None:
-            U, omega = sol.rigid[:, :2], sol.rigid[:, 2]
-            omega_max = float(np.max(np.abs(omega)))
-            rates = state.acceleration_rates(U, omega)
+            rates = state.acceleration_rates(sol.rigid[:, :2], sol.rigid[:, 2])
             if rates is not None:
                 minor = np.array([e.minor for e in self.particles.shapes])
                 rate = float(max(np.max(np.linalg.norm(rates[0], axis=1) / minor), np.max(np.abs(rates[1]))))
             if self.gap_prev is not None and np.isfinite(gap) and np.isfinite(self.gap_prev):
                 gap_rate = (gap - self.gap_prev) / state.dt_prev
-        elif n:
-            omega_max = float(np.max(np.abs(sol.rigid[:, 2])))
         h, reason = next_step(self.limits, self.h, rate, omega_max, gap, gap_rate, remaining)
         self.step_limits[reason] = self.step_limits.get(reason, 0) + 1
         return h
 
     def _clock_arrays(self, t: float) -> dict[str, np.ndarray]:
-        """The time, the step and the last gap, for the checkpoint (an adaptive run resumes exactly)."""
-        return {"t": np.array(t), "h": np.array(self.h),
-                "gap_prev": np.array(np.nan if self.gap_prev is None else self.gap_prev)}
+        """The time and the last gap, for the checkpoint (an adaptive run resumes exactly; the last
+        step is the kinematics' ``dt_prev``)."""
+        return {"t": np.array(t), "gap_prev": np.array(np.nan if self.gap_prev is None else self.gap_prev)}
 
     def _state_arrays(self, t: float) -> dict[str, np.ndarray]:
         return (self.particles.state.to_arrays() | self._held_arrays() | self._conformation_arrays()
@@ -460,7 +462,7 @@ class Simulation:
                         bar.update(k, t, f"sigma_xy = {sol.stress.sigma_xy:.6g}", last=h == 0.0)
                     if h == 0.0:
                         break
-                    self.h, self.gap_prev = h, gap
+                    self.gap_prev = gap
                     self.advance_conformation(sol, t)
                     t_next = (k + 1) * self.dt if self.limits is None else (
                         self.t_end if t + h >= self.t_end * (1 - 1e-12) else t + h)
@@ -514,7 +516,6 @@ class Simulation:
             return k, k * self.dt
         if "t" not in data:
             raise ValueError(f"{path} records no time: it is not a checkpoint of an adaptive run ([time] adaptive)")
-        self.h = float(data["h"])
         gap = float(data["gap_prev"])
         self.gap_prev = None if np.isnan(gap) else gap
         return k, float(data["t"])
@@ -537,7 +538,8 @@ class Simulation:
 
             def mean(name: str) -> float:  # rows of a fixed step weigh alike; adaptive ones by the trapezoidal rule
                 v = series[name][window]
-                return float(np.mean(v)) if self.limits is None else time_mean(series["t"][window], v)
+                tw = series["t"][window]
+                return float(np.mean(v)) if self.limits is None or len(v) < 2 else window_mean(tw, v, tw[0], tw[-1])
 
             tau = self.frame.viscosity * self.frame.shear_rate
             if np.any(window) and tau != 0:
@@ -571,13 +573,6 @@ class Simulation:
                     })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)
-
-
-def time_mean(t: np.ndarray, values: np.ndarray) -> float:
-    """The time average of rows at (unequally spaced) times ``t`` by the trapezoidal rule."""
-    if len(t) < 2 or t[-1] <= t[0]:
-        return float(np.mean(values))
-    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t)) / (t[-1] - t[0]))
 
 
 def _finite(x: float) -> float | None:
