@@ -70,7 +70,7 @@ def configurations() -> dict[str, callable]:
             "hundred192": lambda: (192, particles(100, 0.12, 0.03, size=3.0), 3.0)}
 
 
-SOLVER = {"ordering": "auto", "blr_tolerance": 0.0}
+SOLVER = {"ordering": "auto", "blr_tolerance": 0.0, "lookahead": 10}
 #: MUMPS settings beyond the case file's (--factorisation, --icntl, --cntl)
 EXPERT = {"symmetric": True, "icntl": (), "cntl": ()}
 
@@ -229,6 +229,8 @@ def main() -> None:
                     help="also time the same steps through Simulation.run (the CLI's path) and report the ratio")
     ap.add_argument("--ordering", default="auto", help="MUMPS ordering (as [solver] ordering)")
     ap.add_argument("--blr", type=float, default=0.0, help="MUMPS BLR tolerance (0: off)")
+    ap.add_argument("--lookahead", type=int, default=10,
+                    help="steps the superset pattern covers (as [solver] lookahead)")
     ap.add_argument("--factorisation", choices=("ldlt", "lu"), default="ldlt",
                     help="MUMPS LDLᵀ (the default, [solver] symmetric = true) or LU")
     ap.add_argument("--icntl", nargs="*", default=[], metavar="I=V", help="MUMPS ICNTL(I) = V overrides")
@@ -251,7 +253,7 @@ def main() -> None:
     gflops = dgemm_gflops()
     if COMM.rank == 0:
         print(f"BLAS: {blas} ({', '.join(loaded_blas())}); dgemm n=1000: {gflops:.1f} GFlop/s", flush=True)
-    SOLVER.update(ordering=args.ordering, blr_tolerance=args.blr)
+    SOLVER.update(ordering=args.ordering, blr_tolerance=args.blr, lookahead=args.lookahead)
     EXPERT.update(symmetric=args.factorisation == "ldlt", icntl=tuple(tuple(int(v) for v in a.split("=")) for a in args.icntl),
                   cntl=tuple((int(a.split("=")[0]), float(a.split("=")[1])) for a in args.cntl))
     for name, make in configurations().items():
@@ -269,7 +271,7 @@ def main() -> None:
             plain.pop("plain_periodic_residual")
         for scheme, reuse, two_grid in [(s, r, g) for s in schemes for g in choices[args.two_grid] for r in choices[args.reuse]]:
             results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid, scheme))
-            results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, blas=blas, dgemm_gflops=gflops,
+            results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, lookahead=args.lookahead, blas=blas, dgemm_gflops=gflops,
                                symmetric=EXPERT["symmetric"], icntl=" ".join(args.icntl), cntl=" ".join(args.cntl))
             results[-1].update(plain, step_over_plain=results[-1]["step_s"] / plain["plain_periodic_s"])
             cli = cli_step(name, nx, parts, size, args.steps, scheme) if args.cli else float("nan")

@@ -7,7 +7,7 @@ of a full rotation. Each run lasts 1.15 Jeffery periods (eq. 26). Mesh and time 
 number carries bpf's two-grid error bar, and Fig. 7 shows the body-fitted reference orbits of
 scripts/orbit_reference.py where they have been computed.
 
-Run:  docker/run python3 demos/single_particle.py [--quick] [--plot-only]
+Run:  docker/run python3 demos/single_particle.py [--quick] [--plot-only] [--dt 0.02]
 Writes out/single_particle[_quick]/<case>/ (run folders) and the figures fig5_omega.png,
 fig6_theta.png, fig7_period.png, fig8_stress.png next to them.
 """
@@ -27,6 +27,7 @@ from bpf.app.plot import save, full_rotation_period, load_run, plot_particles, p
 RADIUS = 0.15  # the disk of the same area
 FIGURE_RATIOS = (1.0, 1.96, 4.0)
 PERIOD_RATIOS = (1.0, 1.5, 1.96, 2.5, 3.0, 4.0, 5.0)
+DT = 0.02  # the time step of scripts/orbit_convergence.py's choice
 
 
 def case(aspect: float, nx: int, dt: float, t_end: float) -> dict:
@@ -54,13 +55,18 @@ def reference_periods(path: Path = Path("results/orbit_reference.csv")) -> dict[
 
 def main() -> None:
     ap = demo_parser(__doc__)
+    ap.add_argument("--dt", type=float, default=DT, help=f"time step (default {DT}; another one writes "
+                    "out/single_particle_dt<DT>/)")
     args = ap.parse_args()
-    root = Path("out") / ("single_particle_quick" if args.quick else "single_particle")
+    if not (np.isfinite(args.dt) and args.dt > 0):
+        ap.error(f"--dt must be positive, got {args.dt}")
+    root = Path("out") / ("single_particle_quick" if args.quick else
+                          "single_particle" if args.dt == DT else f"single_particle_dt{args.dt:g}")
     if args.quick:
         ratios, nx, dt = (1.0, 4.0), 16, 0.1
         cases = {f"as{r:g}": case(r, nx, dt, 1.0) for r in ratios}
     else:
-        ratios, nx, dt = PERIOD_RATIOS, 64, 0.02
+        ratios, nx, dt = PERIOD_RATIOS, 64, args.dt
         cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1)) for r in ratios}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {f"a_s = {r:g}": load_run(root / f"as{r:g}") for r in ratios if (root / f"as{r:g}" / "bulk.csv").exists()}

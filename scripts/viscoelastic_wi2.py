@@ -2,7 +2,9 @@
 or a finer mesh, in both representations, to t = 8 (the demo's runs fail at t = 6.6 and 7.2).
 
 The frame of demos/viscoelastic.py (ten disks r = 0.1, φ = 31 %, β = 0.5, λ = 2, repulsion on),
-without the two-grid estimate (a failure is the fine mesh's). Each run is one line of
+without the two-grid estimate (a failure is the fine mesh's), with the repulsion range of the
+demo's mesh (one element at nx = 48) on every mesh, so that a finer mesh changes only the
+discretisation. Each run is one line of
 results/viscoelastic_wi2.csv: how far it got (t_end reached, or the time and the error of the
 stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ_xy⟩ and N1 at the
 last row and their means over the rows, and the smallest gap seen.
@@ -40,6 +42,8 @@ def main() -> None:
         nx, dt, rep = spec.split(":")
         c = case(2.0, ten(TEN_DISKS), int(nx), float(dt), T_END, 20, log=rep == "log")
         c["accuracy"] = {"two_grid": False}
+        # the same physical repulsion range on every mesh: the demo's one element at nx = 48
+        c["repulsion"]["range"] = int(nx) / 48
         cases[f"nx{nx}_dt{dt}_{rep}"] = c
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
