@@ -7,7 +7,8 @@ demo's mesh (one element at nx = 48) on every mesh, so that a finer mesh changes
 discretisation. Each run is one line of
 results/viscoelastic_wi2.csv: how far it got (t_end reached, or the time and the error of the
 stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ_xy⟩ and N1 at the
-last row and their means over the rows, and the smallest gap seen.
+last row and their means over the rows and over t ≤ 4, and the smallest gap seen; for each mesh
+and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 % and 5 %.
 
 Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2] [--report]
       (default runs: 48:0.0125:log 48:0.0125:c)
@@ -62,9 +63,20 @@ def main() -> None:
                      "max_tr_c_at_checkpoint": float(np.max(trace)), "checkpoint_step": step,
                      "sigma_xy_last": float(bulk["sigma_xy"][-1]), "n1_last": float(bulk["n1"][-1]),
                      "mean_sigma_xy": float(np.mean(bulk["sigma_xy"])), "mean_n1": float(np.mean(bulk["n1"])),
-                     "min_gap": float(np.min(bulk["min_gap"]))})
+                     "min_gap": float(np.min(bulk["min_gap"])),
+                     "mean_sigma_xy_0_4": float(np.mean(bulk["sigma_xy"][bulk["t"] <= 4 + 1e-9])),
+                     "mean_n1_0_4": float(np.mean(bulk["n1"][bulk["t"] <= 4 + 1e-9]))})
         print(rows[-1], flush=True)
     print(f"wrote {write_rows(Path('results/viscoelastic_wi2.csv'), rows)}")
+    for name in codes:  # when the two representations part (same mesh and step, both finished)
+        other = name.replace("_c", "_log") if name.endswith("_c") else None
+        if other in codes and codes[name] == codes[other] == 0:
+            a, b = read_series(root / name / "bulk.csv"), read_series(root / other / "bulk.csv")
+            n = min(len(a["t"]), len(b["t"]))
+            gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
+            print(name.removesuffix("_c") + ": ⟨σ_xy⟩ of c and log c first differ by "
+                  + ", ".join(f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05)
+                              if np.any(gap > tol)))
 
 
 if __name__ == "__main__":
