@@ -1,0 +1,131 @@
+"""Where a step's factorisation work comes from, and what MUMPS settings can take off (issue 14).
+
+For one bench configuration's step matrix (LDLᵀ, the superset pattern of the first step) MUMPS
+analyses and factorises, each fresh:
+- the plain periodic Stokes matrix of the same mesh (bench/plain_periodic.py, the limit reference),
+- the step matrix without the rings (the empty frame: Stokes, x-periodicity, mortar, gauges),
+- the step matrix without the rigid-body unknowns (the rings' velocities given),
+- the whole step matrix, with bpf's settings (ICNTL(12) = 1) and with the KKT settings: the
+  compressed (ICNTL(12) = 2) and constrained (3) orderings on each matching ICNTL(6) = 1–5, and
+  the orderings AMD, AMF, QAMD (ICNTL(7) = 0, 2, 6);
+- and a user ordering (ICNTL(7) = 1, what an ordering computed once from the mesh would need).
+Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact; the
+seconds are one run each on a shared machine. Appends to bench/results_factor_structure.csv.
+
+Run:  docker/run python3 bench/factor_structure.py [--only ten64]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from petsc4py import PETSc
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench import COMM, case, configurations  # noqa: E402
+from plain_periodic import plain_periodic_matrix  # noqa: E402
+
+from bpf.app.simulation import Simulation  # noqa: E402
+
+CSV = Path(__file__).resolve().parent / "results_factor_structure.csv"
+
+
+def factorise(A: PETSc.Mat, icntl: dict[int, int]) -> dict:
+    """A fresh MUMPS LDLᵀ of A with these ICNTL settings, then one numeric refactorisation."""
+    ksp = PETSc.KSP().create(COMM)
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("cholesky")
+    pc.setFactorSolverType("mumps")
+    pc.setFactorSetUpSolverType()
+    F = pc.getFactorMatrix()
+    F.setMumpsIcntl(24, 1)
+    F.setMumpsIcntl(14, 50)
+    for i, v in {12: 1, **icntl}.items():
+        F.setMumpsIcntl(i, v)
+    out: dict = {}
+    try:
+        t0 = time.perf_counter()
+        ksp.setUp()
+        out["fresh_s"] = time.perf_counter() - t0
+        if pc.getFactorMatrix().getMumpsInfog(1) < 0:
+            raise PETSc.Error(1)
+        A.assemble()  # the same structure again: the next set-up is a numeric refactorisation
+        ksp.setOperators(A)
+        t0 = time.perf_counter()
+        ksp.setUp()
+        out["numeric_s"] = time.perf_counter() - t0
+        F = pc.getFactorMatrix()
+        out.update(ordering=F.getMumpsInfog(7), factor_entries=F.getMumpsInfog(29),
+                   flops=F.getMumpsRinfog(3), delayed_pivots=F.getMumpsInfog(13), error="")
+    except PETSc.Error:
+        F = pc.getFactorMatrix()
+        out.update(error=f"INFOG(1) = {F.getMumpsInfog(1)}, INFOG(2) = {F.getMumpsInfog(2)}")
+    ksp.destroy()
+    return out
+
+
+def submatrix(A: PETSc.Mat, fields: dict[str, np.ndarray], keep: list[str]) -> PETSc.Mat:
+    rows = np.sort(np.concatenate([fields[n] for n in keep])).astype(PETSc.IntType)
+    iset = PETSc.IS().createGeneral(rows, comm=COMM)
+    return A.createSubMatrix(iset, iset)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="*", default=["ten64"])
+    args = ap.parse_args()
+    if COMM.size > 1:
+        raise SystemExit("factor_structure.py is serial (the plain reference is assembled on one process)")
+    for name in args.only:
+        nx, parts, size = configurations()[name]()
+        c = case(nx, parts, size=size)
+        c["accuracy"]["two_grid"] = False
+        sim = Simulation(c, COMM)
+        sim.solve(0.0, estimate=False)
+        kept = sim.problem._kept
+        A = kept.A
+        fields = {f.name: iset.getIndices() for f, iset in zip(kept.fields, kept.is_rows)}
+        K, _ = plain_periodic_matrix(sim.frame, nx, nx)
+        it = PETSc.IntType
+        plain = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data),
+                                      comm=PETSc.COMM_SELF)
+        plain.assemble()
+        names = list(fields)
+        runs = [("plain periodic matrix", plain, {}),
+                ("empty frame (no rings)", submatrix(A, fields, [n for n in names if n not in ("ring", "rigid")]), {}),
+                ("rings' velocities given (no U, ω)", submatrix(A, fields, [n for n in names if n != "rigid"]), {}),
+                ("step matrix, bpf's settings", A, {})]
+        runs += [(f"step matrix, ICNTL(12) = {i12}, ICNTL(6) = {i6}", A, {12: i12, 6: i6})
+                 for i6 in (1, 2, 3, 4, 5) for i12 in (2, 3)]
+        runs += [(f"step matrix, ICNTL(7) = {o}", A, {7: o}) for o in (0, 2, 6)]
+        runs += [("step matrix, user ordering ICNTL(7) = 1", A, {7: 1})]
+        new = not CSV.exists()
+        with CSV.open("a", newline="") as fh:
+            w = csv.DictWriter(fh, ["date", "case", "matrix", "unknowns", "ordering", "factor_entries", "flops",
+                                    "delayed_pivots", "fresh_s", "numeric_s", "error"])
+            if new:
+                w.writeheader()
+            for label, M, icntl in runs:
+                r = factorise(M, icntl)
+                row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label,
+                       "unknowns": M.getSize()[0], **r}
+                w.writerow({k: row.get(k, "") for k in w.fieldnames})
+                fh.flush()
+                if r["error"]:
+                    print(f"{name} {label:48s} failed: {r['error']}", flush=True)
+                else:
+                    print(f"{name} {label:48s} n={row['unknowns']:7d} entries={r['factor_entries'] / 1e6:6.2f}M "
+                          f"flops={r['flops'] / 1e9:6.2f}G delayed={r['delayed_pivots']:6d} "
+                          f"fresh={r['fresh_s']:.3f}s numeric={r['numeric_s']:.3f}s", flush=True)
+        print(f"appended to {CSV}")
+
+
+if __name__ == "__main__":
+    main()

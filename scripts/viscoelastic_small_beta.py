@@ -1,0 +1,62 @@
+"""DEVSS at small β (issue 13): the disk of the demos in an Oldroyd-B fluid with η_s = 0.1, η_p = 0.9.
+
+At β = η_s/η0 = 0.1 the velocity block carries only a tenth of the viscosity; DEVSS
+(solver.devss_viscosity = η_a, bpf/core/devss.py) adds η_a = η_p and removes it again through the
+projected rate of strain. For the centred disk (area π 0.15², 1 × 1 frame, γ̇ = 1, Δt = 0.02, no
+two-grid estimate) at Wi = 0.5 and 1, on nx = 32 and 64, with and without DEVSS, this measures
+the time averages over the last 3 time units (after 5λ of start-up) of ω, N1 and ⟨σ_xy⟩
+(scripts/viscoelastic_convergence.py's measure): whether each run is stable, how much DEVSS
+changes the answers (a consistent term: it should fall with h), and how far the mesh moves them.
+
+Run:  docker/run python3 scripts/viscoelastic_small_beta.py [--workers 2] [--reuse]
+Writes out/viscoelastic_small_beta/<case>/ and results/viscoelastic_small_beta.csv.
+"""
+
+import argparse
+from pathlib import Path
+
+from viscoelastic_convergence import case, disk_end, measure
+
+from bpf.app.batch import run_cases
+from bpf.app.io import write_rows
+
+ETA_S, ETA_P = 0.1, 0.9
+
+
+def small_beta_case(wi: float, nx: int, devss: bool) -> dict:
+    c = case("disk", wi, nx, 0.02, disk_end(wi))
+    c["fluid"].update(solvent_viscosity=ETA_S, polymer_viscosity=ETA_P)
+    c["solver"]["devss_viscosity"] = ETA_P if devss else 0.0
+    return c
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--root", type=Path, default=Path("out/viscoelastic_small_beta"))
+    ap.add_argument("--out", type=Path, default=Path("results/viscoelastic_small_beta.csv"))
+    args = ap.parse_args()
+    plan = {f"disk_wi{wi:g}_nx{nx}_{'devss' if devss else 'plain'}": (wi, nx, devss)
+            for wi in (0.5, 1.0) for nx in (32, 64) for devss in (False, True)}
+    codes = run_cases({k: small_beta_case(*v) for k, v in plan.items()}, args.root, workers=args.workers,
+                      reuse_complete=args.reuse)
+    rows = []
+    for name, (wi, nx, devss) in plan.items():
+        row = {"case": name, "wi": wi, "nx": nx, "eta_s": ETA_S, "eta_p": ETA_P,
+               "devss_viscosity": ETA_P if devss else 0.0, "exit": codes.get(name)}
+        if codes.get(name) == 0:
+            row.update(measure(args.root / name, "disk", disk_end(wi)))
+        rows.append(row)
+        print({k: v for k, v in row.items() if k != "theta_8"})
+    write_rows(args.out, rows)
+    by = {r["case"]: r for r in rows}
+    for wi in (0.5, 1.0):
+        for key in ("omega", "n1", "sigma_xy"):
+            plain = [by[f"disk_wi{wi:g}_nx{nx}_plain"].get(key) for nx in (32, 64)]
+            devss = [by[f"disk_wi{wi:g}_nx{nx}_devss"].get(key) for nx in (32, 64)]
+            print(f"Wi = {wi:g} {key}: without DEVSS nx 32/64 {plain}; with DEVSS {devss}")
+
+
+if __name__ == "__main__":
+    main()
