@@ -55,8 +55,8 @@ def reference_periods(path: Path = Path("results/orbit_reference.csv")) -> dict[
 
 def main() -> None:
     ap = demo_parser(__doc__)
-    ap.add_argument("--dt", type=float, default=DT, help=f"time step (default {DT}; another one writes "
-                    "out/single_particle_dt<DT>/)")
+    ap.add_argument("--dt", type=float, default=DT, help=f"time step of the full demo (default {DT}; another one "
+                    "writes out/single_particle_dt<DT>/; --quick keeps its own)")
     args = ap.parse_args()
     if not (np.isfinite(args.dt) and args.dt > 0):
         ap.error(f"--dt must be positive, got {args.dt}")

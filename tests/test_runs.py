@@ -146,6 +146,15 @@ def test_demo_quick(tmp_path, demo, extra, figures):
         assert (folder / name).stat().st_size > 5000
 
 
+@pytest.mark.parametrize("dt", ["0", "-0.02", "nan"])
+def test_single_particle_demo_refuses_a_bad_time_step(tmp_path, dt):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, str(ROOT / "demos" / "single_particle.py"), "--dt", dt], cwd=tmp_path,
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 2 and "--dt must be positive" in r.stderr, r.stderr[-2000:]
+    assert not (tmp_path / "out").exists()
+
+
 def test_run_cases_starts_the_longest_runs_first(tmp_path, monkeypatch):
     """Cases side by side start in order of steps × cells, so the longest is not left running
     alone at the end (the single-particle demo's a_s = 5 run did: 280 s on one of two cores)."""
