@@ -7,12 +7,14 @@ analyses and factorises, each fresh:
 - the step matrix without the rigid-body unknowns (the rings' velocities given),
 - the whole step matrix, with bpf's settings (ICNTL(12) = 1) and with the KKT settings: the
   compressed (ICNTL(12) = 2) and constrained (3) orderings on each matching ICNTL(6) = 1–5, and
-  the orderings AMD, AMF, QAMD (ICNTL(7) = 0, 2, 6);
+  the orderings AMD, AMF, QAMD (ICNTL(7) = 0, 2, 6), and lower pivot thresholds CNTL(1)
+  (MUMPS's default for LDLᵀ is 0.01);
 - and a user ordering (ICNTL(7) = 1, what an ordering computed once from the mesh would need).
-Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact; the
-seconds are one run each on a shared machine. Appends to bench/results_factor_structure.csv.
+Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact, the
+residual is that of a solve with a random right-hand side; the seconds are one run each on a
+shared machine. Appends to bench/results_factor_structure.csv.
 
-Run:  docker/run python3 bench/factor_structure.py [--only ten64]
+Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 10] [--structure-only]
 """
 
 from __future__ import annotations
@@ -35,8 +37,9 @@ from bpf.app.simulation import Simulation  # noqa: E402
 CSV = Path(__file__).resolve().parent / "results_factor_structure.csv"
 
 
-def factorise(A: PETSc.Mat, icntl: dict[int, int]) -> dict:
-    """A fresh MUMPS LDLᵀ of A with these ICNTL settings, then one numeric refactorisation."""
+def factorise(A: PETSc.Mat, icntl: dict[int, int], cntl: dict[int, float]) -> dict:
+    """A fresh MUMPS LDLᵀ of A with these ICNTL and CNTL settings, then one numeric
+    refactorisation, and the relative residual of a solve with a random right-hand side."""
     ksp = PETSc.KSP().create(COMM)
     ksp.setOperators(A)
     ksp.setType("preonly")
@@ -49,6 +52,8 @@ def factorise(A: PETSc.Mat, icntl: dict[int, int]) -> dict:
     F.setMumpsIcntl(14, 50)
     for i, v in {12: 1, **icntl}.items():
         F.setMumpsIcntl(i, v)
+    for i, v in cntl.items():
+        F.setMumpsCntl(i, v)
     out: dict = {}
     try:
         t0 = time.perf_counter()
@@ -61,9 +66,17 @@ def factorise(A: PETSc.Mat, icntl: dict[int, int]) -> dict:
         t0 = time.perf_counter()
         ksp.setUp()
         out["numeric_s"] = time.perf_counter() - t0
+        b, x = A.createVecLeft(), A.createVecRight()
+        b.setRandom(PETSc.Random().create(COMM))
+        ksp.solve(b, x)
+        r = b.duplicate()
+        A.mult(x, r)
+        r.axpy(-1.0, b)
         F = pc.getFactorMatrix()
-        out.update(ordering=F.getMumpsInfog(7), factor_entries=F.getMumpsInfog(29),
-                   flops=F.getMumpsRinfog(3), delayed_pivots=F.getMumpsInfog(13), error="")
+        out.update(ordering=F.getMumpsInfog(7), factor_entries=F.getMumpsInfog(29), flops=F.getMumpsRinfog(3),
+                   delayed_pivots=F.getMumpsInfog(13), residual=r.norm() / b.norm(), error="")
+        for v in (b, x, r):
+            v.destroy()
     except PETSc.Error:
         F = pc.getFactorMatrix()
         out.update(error=f"INFOG(1) = {F.getMumpsInfog(1)}, INFOG(2) = {F.getMumpsInfog(2)}")
@@ -80,6 +93,9 @@ def submatrix(A: PETSc.Mat, fields: dict[str, np.ndarray], keep: list[str]) -> P
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64"])
+    ap.add_argument("--lookahead", type=int, default=10,
+                    help="steps the superset pattern covers ([solver] lookahead; 0: the step's own pattern)")
+    ap.add_argument("--structure-only", action="store_true", help="only the four matrices, bpf's settings")
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("factor_structure.py is serial (the plain reference is assembled on one process)")
@@ -87,6 +103,7 @@ def main() -> None:
         nx, parts, size = configurations()[name]()
         c = case(nx, parts, size=size)
         c["accuracy"]["two_grid"] = False
+        c["solver"]["lookahead"] = args.lookahead
         sim = Simulation(c, COMM)
         sim.solve(0.0, estimate=False)
         kept = sim.problem._kept
@@ -98,23 +115,25 @@ def main() -> None:
                                       comm=PETSc.COMM_SELF)
         plain.assemble()
         names = list(fields)
-        runs = [("plain periodic matrix", plain, {}),
-                ("empty frame (no rings)", submatrix(A, fields, [n for n in names if n not in ("ring", "rigid")]), {}),
-                ("rings' velocities given (no U, ω)", submatrix(A, fields, [n for n in names if n != "rigid"]), {}),
-                ("step matrix, bpf's settings", A, {})]
-        runs += [(f"step matrix, ICNTL(12) = {i12}, ICNTL(6) = {i6}", A, {12: i12, 6: i6})
-                 for i6 in (1, 2, 3, 4, 5) for i12 in (2, 3)]
-        runs += [(f"step matrix, ICNTL(7) = {o}", A, {7: o}) for o in (0, 2, 6)]
-        runs += [("step matrix, user ordering ICNTL(7) = 1", A, {7: 1})]
+        runs = [("plain periodic matrix", plain, {}, {}),
+                ("empty frame (no rings)", submatrix(A, fields, [n for n in names if n not in ("ring", "rigid")]), {}, {}),
+                ("rings' velocities given (no U, ω)", submatrix(A, fields, [n for n in names if n != "rigid"]), {}, {}),
+                ("step matrix, bpf's settings", A, {}, {})]
+        if not args.structure_only:
+            runs += [(f"step matrix, ICNTL(12) = {i12}, ICNTL(6) = {i6}", A, {12: i12, 6: i6}, {})
+                     for i6 in (1, 2, 3, 4, 5) for i12 in (2, 3)]
+            runs += [(f"step matrix, ICNTL(7) = {o}", A, {7: o}, {}) for o in (0, 2, 6)]
+            runs += [(f"step matrix, pivot threshold CNTL(1) = {c1:g}", A, {}, {1: c1}) for c1 in (1e-3, 1e-4, 1e-6)]
+            runs += [("step matrix, user ordering ICNTL(7) = 1", A, {7: 1}, {})]
         new = not CSV.exists()
         with CSV.open("a", newline="") as fh:
-            w = csv.DictWriter(fh, ["date", "case", "matrix", "unknowns", "ordering", "factor_entries", "flops",
-                                    "delayed_pivots", "fresh_s", "numeric_s", "error"])
+            w = csv.DictWriter(fh, ["date", "case", "lookahead", "matrix", "unknowns", "ordering", "factor_entries", "flops",
+                                    "delayed_pivots", "residual", "fresh_s", "numeric_s", "error"])
             if new:
                 w.writeheader()
-            for label, M, icntl in runs:
-                r = factorise(M, icntl)
-                row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label,
+            for label, M, icntl, cntl in runs:
+                r = factorise(M, icntl, cntl)
+                row = {"date": time.strftime("%Y-%m-%d"), "case": name, "lookahead": args.lookahead, "matrix": label,
                        "unknowns": M.getSize()[0], **r}
                 w.writerow({k: row.get(k, "") for k in w.fieldnames})
                 fh.flush()
@@ -122,7 +141,7 @@ def main() -> None:
                     print(f"{name} {label:48s} failed: {r['error']}", flush=True)
                 else:
                     print(f"{name} {label:48s} n={row['unknowns']:7d} entries={r['factor_entries'] / 1e6:6.2f}M "
-                          f"flops={r['flops'] / 1e9:6.2f}G delayed={r['delayed_pivots']:6d} "
+                          f"flops={r['flops'] / 1e9:6.2f}G delayed={r['delayed_pivots']:6d} residual={r['residual']:.1e} "
                           f"fresh={r['fresh_s']:.3f}s numeric={r['numeric_s']:.3f}s", flush=True)
         print(f"appended to {CSV}")
 

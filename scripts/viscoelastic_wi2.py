@@ -69,7 +69,7 @@ def main() -> None:
         print(rows[-1], flush=True)
     print(f"wrote {write_rows(Path('results/viscoelastic_wi2.csv'), rows)}")
     for name in codes:  # when the two representations part (same mesh and step, both finished)
-        other = name.replace("_c", "_log") if name.endswith("_c") else None
+        other = name.removesuffix("_c") + "_log" if name.endswith("_c") else None
         if other in codes and codes[name] == codes[other] == 0:
             a, b = read_series(root / name / "bulk.csv"), read_series(root / other / "bulk.csv")
             n = min(len(a["t"]), len(b["t"]))
