@@ -7,7 +7,7 @@ to AIJ, MUMPS analysis, factorisation and solve (PETSc log events), and the rest
 very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation + solve) and
 reports the ratio full step / bare MUMPS. As the limit reference it also factorises, fresh and with the
 same settings, the plain periodic Stokes matrix of the same mesh (bench/plain_periodic.py;
-serial) and reports step / plain, and the numeric factorisation's GFlop/s (MUMPS RINFOG(3))
+serial; the median of three fresh factorisations, and their spread) and reports step / plain, and the numeric factorisation's GFlop/s (MUMPS RINFOG(3))
 against a dgemm measured in the same run. With the two-grid error estimate ([accuracy] two_grid,
 the default) a step includes the half-resolution solve, timed separately (coarse_solve_s);
 ``--two-grid both`` runs each configuration without and with it. Peak memory is the maximum
@@ -263,11 +263,16 @@ def main() -> None:
         choices = {"on": (True,), "off": (False,), "both": (False, True)}
         schemes = ("paper", "default") if args.scheme == "both" else (args.scheme,)
         # the limit reference: a fresh factorisation of the plain periodic Stokes matrix of this mesh
-        plain = {"plain_periodic_s": float("nan"), "plain_periodic_unknowns": 0, "plain_periodic_factor_entries": 0}
+        plain = {"plain_periodic_s": float("nan"), "plain_periodic_spread_s": float("nan"), "plain_periodic_unknowns": 0,
+                 "plain_periodic_factor_entries": 0}
         if COMM.size == 1:
             frame = Frame(size, size, 1.0, 1.0)
             opts = MumpsOptions(ordering=ORDERINGS[args.ordering], blr_tolerance=args.blr, **EXPERT)
-            plain.update(plain_periodic_factorisation(frame, nx, nx, opts))
+            # three fresh factorisations, their median: one sample carried the machine's noise
+            runs = [plain_periodic_factorisation(frame, nx, nx, opts) for _ in range(3)]
+            seconds = [r["plain_periodic_s"] for r in runs]
+            plain.update(runs[0], plain_periodic_s=float(np.median(seconds)),
+                         plain_periodic_spread_s=float(np.ptp(seconds)))
             plain.pop("plain_periodic_residual")
         for scheme, reuse, two_grid in [(s, r, g) for s in schemes for g in choices[args.two_grid] for r in choices[args.reuse]]:
             results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid, scheme))
@@ -283,7 +288,7 @@ def main() -> None:
                       f"reuse={'on ' if reuse else 'off'} two_grid={'on ' if r['two_grid'] else 'off'} step={r['step_s']:.3f}s blocks={r['blocks_s']:.3f} "
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
-                      f"ratio={r['step_over_bare']:.3f} plain={r['plain_periodic_s']:.3f} step/plain={r['step_over_plain']:.2f} "
+                      f"ratio={r['step_over_bare']:.3f} plain={r['plain_periodic_s']:.3f}(±{r['plain_periodic_spread_s'] / 2:.3f}) step/plain={r['step_over_plain']:.2f} "
                       f"cli={r['cli_step_s']:.3f}s cli/step={r['cli_over_bench']:.3f} cli/plain={r['cli_over_plain']:.2f} "
                       f"reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} factor={r['factor_gflops']:.1f}GFlop/s (dgemm {gflops:.0f}) "
