@@ -10,6 +10,8 @@ stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ
 last row and their means over the rows and over t ≤ 4, and the smallest gap seen; for each mesh
 and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 % and 5 %.
 
+Rows of runs not given this time stay in the CSV.
+
 Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2] [--report]
       (default runs: 48:0.0125:log 48:0.0125:c)
 """
@@ -17,6 +19,7 @@ Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--w
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
 from pathlib import Path
 
@@ -67,7 +70,13 @@ def main() -> None:
                      "mean_sigma_xy_0_4": float(np.mean(bulk["sigma_xy"][bulk["t"] <= 4 + 1e-9])),
                      "mean_n1_0_4": float(np.mean(bulk["n1"][bulk["t"] <= 4 + 1e-9]))})
         print(rows[-1], flush=True)
-    print(f"wrote {write_rows(Path('results/viscoelastic_wi2.csv'), rows)}")
+    out = Path("results/viscoelastic_wi2.csv")
+    if out.exists():  # keep the rows of runs not given this time (one CSV for every run made)
+        with out.open(newline="") as f:
+            kept = [r for r in csv.DictReader(f) if r["run"] not in codes]
+        if kept and set(kept[0]) == set(rows[0]):
+            rows = kept + rows
+    print(f"wrote {write_rows(out, rows)}")
     for name in codes:  # when the two representations part (same mesh and step, both finished)
         other = name.removesuffix("_c") + "_log" if name.endswith("_c") else None
         if other in codes and codes[name] == codes[other] == 0:
