@@ -33,54 +33,40 @@ from bench import COMM, case, configurations  # noqa: E402
 from plain_periodic import plain_periodic_matrix  # noqa: E402
 
 from bpf.app.simulation import Simulation  # noqa: E402
+from bpf.core.system import MumpsOptions, MumpsSolver, SolverError  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_factor_structure.csv"
 
 
 def factorise(A: PETSc.Mat, icntl: dict[int, int], cntl: dict[int, float]) -> dict:
-    """A fresh MUMPS LDLᵀ of A with these ICNTL and CNTL settings, then one numeric
-    refactorisation, and the relative residual of a solve with a random right-hand side."""
-    ksp = PETSc.KSP().create(COMM)
-    ksp.setOperators(A)
-    ksp.setType("preonly")
-    pc = ksp.getPC()
-    pc.setType("cholesky")
-    pc.setFactorSolverType("mumps")
-    pc.setFactorSetUpSolverType()
-    F = pc.getFactorMatrix()
-    F.setMumpsIcntl(24, 1)
-    F.setMumpsIcntl(14, 50)
-    for i, v in {12: 1, **icntl}.items():
-        F.setMumpsIcntl(i, v)
-    for i, v in cntl.items():
-        F.setMumpsCntl(i, v)
-    out: dict = {}
+    """bpf's MumpsSolver (LDLᵀ) on A with these ICNTL and CNTL overrides: a fresh analysis and
+    factorisation, then one numeric refactorisation, each with a solve of a random right-hand
+    side (its relative residual is reported)."""
+    solver = MumpsSolver(COMM, MumpsOptions(icntl=tuple(icntl.items()), cntl=tuple(cntl.items())))
+    solver.set_operator(A)
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.setRandom(PETSc.Random().create(COMM))
+    fresh: dict[str, float] = {}
+    again: dict[str, float] = {}
     try:
-        t0 = time.perf_counter()
-        ksp.setUp()
-        out["fresh_s"] = time.perf_counter() - t0
-        if pc.getFactorMatrix().getMumpsInfog(1) < 0:
-            raise PETSc.Error(1)
-        A.assemble()  # the same structure again: the next set-up is a numeric refactorisation
-        ksp.setOperators(A)
-        t0 = time.perf_counter()
-        ksp.setUp()
-        out["numeric_s"] = time.perf_counter() - t0
-        b, x = A.createVecLeft(), A.createVecRight()
-        b.setRandom(PETSc.Random().create(COMM))
-        ksp.solve(b, x)
+        solver.solve(b, x, fresh)
+        A.assemble()  # the same structure again: the next solve refactorises numerically
+        solver.solve(b, x, again)
         r = b.duplicate()
         A.mult(x, r)
         r.axpy(-1.0, b)
-        F = pc.getFactorMatrix()
-        out.update(ordering=F.getMumpsInfog(7), factor_entries=F.getMumpsInfog(29), flops=F.getMumpsRinfog(3),
-                   delayed_pivots=F.getMumpsInfog(13), residual=r.norm() / b.norm(), error="")
-        for v in (b, x, r):
-            v.destroy()
-    except PETSc.Error:
-        F = pc.getFactorMatrix()
-        out.update(error=f"INFOG(1) = {F.getMumpsInfog(1)}, INFOG(2) = {F.getMumpsInfog(2)}")
-    ksp.destroy()
+        F = solver.ksp.getPC().getFactorMatrix()
+        out = {"fresh_s": fresh["setup"], "numeric_s": again["setup"], "ordering": solver.ordering_used(),
+               "factor_entries": int(again["factor_entries"]), "flops": again["factor_flops"],
+               "delayed_pivots": F.getMumpsInfog(13), "residual": r.norm() / b.norm(), "error": ""}
+        F.destroy()
+        r.destroy()
+    except SolverError as err:
+        out = {"error": str(err)}
+    finally:
+        solver.destroy()
+        b.destroy()
+        x.destroy()
     return out
 
 
