@@ -57,11 +57,15 @@ def ten(axes) -> list[dict]:
     return [{"center": [float(x), float(y)], "semi_axes": list(axes), "theta": float(t)} for (x, y), t in zip(X, theta)]
 
 
-def conformation_trace(folder: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """Dof positions and tr c of the fine mesh's conformation in the run's checkpoint, and its step."""
+def conformation_trace(folder: Path, log: bool = False) -> tuple[np.ndarray, np.ndarray, float]:
+    """Dof positions and tr c of the fine mesh's conformation in the run's checkpoint, and its step.
+    ``log``: the run evolved ψ = log c, which the checkpoint holds; tr c = Σ exp(eigenvalues of ψ)."""
     data = np.load(folder / "checkpoint.npz")
     c = data["conformation_c"].reshape(-1, 5)
-    return c[:, :2], c[:, 2] + c[:, 4], int(data["step"])
+    if not log:
+        return c[:, :2], c[:, 2] + c[:, 4], int(data["step"])
+    m, r = 0.5 * (c[:, 2] + c[:, 4]), np.hypot(0.5 * (c[:, 2] - c[:, 4]), c[:, 3])
+    return c[:, :2], np.exp(m + r) + np.exp(m - r), int(data["step"])
 
 
 def main() -> None:

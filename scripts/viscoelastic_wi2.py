@@ -51,16 +51,12 @@ def main() -> None:
         cases[f"nx{nx}_dt{dt}_{rep}"] = c
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
-    rows = []
+    rows, series = [], {}
     for name, code in codes.items():
         folder = root / name
-        bulk = read_series(folder / "bulk.csv")
+        bulk = series[name] = read_series(folder / "bulk.csv")
         log = (folder / "run.log").read_text().strip().splitlines()
-        _, trace, step = conformation_trace(folder)
-        if cases[name]["solver"]["log_conformation"]:  # the checkpoint holds ψ = log c: tr c = Σ e^μ(ψ)
-            psi = np.load(folder / "checkpoint.npz")["conformation_c"].reshape(-1, 5)[:, 2:]
-            m, r = 0.5 * (psi[:, 0] + psi[:, 2]), np.hypot(0.5 * (psi[:, 0] - psi[:, 2]), psi[:, 1])
-            trace = np.exp(m + r) + np.exp(m - r)
+        _, trace, step = conformation_trace(folder, log=cases[name]["solver"]["log_conformation"])
         rows.append({"run": name, "exit": code, "t_reached": float(bulk["t"][-1]),
                      "stop": "" if code == 0 else (log[-1][:200] if log else ""),
                      "max_tr_c_at_checkpoint": float(np.max(trace)), "checkpoint_step": step,
@@ -80,7 +76,7 @@ def main() -> None:
     for name in codes:  # when the two representations part (same mesh and step, both finished)
         other = name.removesuffix("_c") + "_log" if name.endswith("_c") else None
         if other in codes and codes[name] == codes[other] == 0:
-            a, b = read_series(root / name / "bulk.csv"), read_series(root / other / "bulk.csv")
+            a, b = series[name], series[other]
             n = min(len(a["t"]), len(b["t"]))
             gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
             print(name.removesuffix("_c") + ": ⟨σ_xy⟩ of c and log c first differ by "
