@@ -13,7 +13,8 @@ and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 %
 Rows of runs not given this time stay in the CSV.
 
 Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2] [--report]
-      (default runs: 48:0.0125:log 48:0.0125:c)
+      (default runs: 48:0.0125:log 48:0.0125:c; rep is c or log, with a trailing G (cG, logG) for
+      the constitutive equation with DEVSS-G's projected gradient, solver.projected_gradient)
 """
 
 from __future__ import annotations
@@ -44,7 +45,10 @@ def main() -> None:
     cases = {}
     for spec in args.runs:
         nx, dt, rep = spec.split(":")
-        c = case(2.0, ten(TEN_DISKS), int(nx), float(dt), T_END, 20, log=rep == "log")
+        if rep not in ("c", "log", "cG", "logG"):
+            ap.error(f"--runs {spec}: the representation must be c, log, cG or logG")
+        c = case(2.0, ten(TEN_DISKS), int(nx), float(dt), T_END, 20, log=rep.startswith("log"))
+        c["solver"]["projected_gradient"] = rep.endswith("G")
         c["accuracy"] = {"two_grid": False}
         # the same physical repulsion range on every mesh: the demo's one element at nx = 48
         c["repulsion"]["range"] = int(nx) / 48
@@ -74,12 +78,13 @@ def main() -> None:
             rows = kept + rows
     print(f"wrote {write_rows(out, rows)}")
     for name in codes:  # when the two representations part (same mesh and step, both finished)
-        other = name.removesuffix("_c") + "_log" if name.endswith("_c") else None
+        base, _, rep = name.rpartition("_")
+        other = f"{base}_log{rep[1:]}" if rep in ("c", "cG") else None
         if other in codes and codes[name] == codes[other] == 0:
             a, b = series[name], series[other]
             n = min(len(a["t"]), len(b["t"]))
             gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
-            print(name.removesuffix("_c") + ": ⟨σ_xy⟩ of c and log c first differ by "
+            print(f"{base} ({rep}): ⟨σ_xy⟩ of c and log c first differ by "
                   + ", ".join(f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05)
                               if np.any(gap > tol)))
 

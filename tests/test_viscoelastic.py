@@ -20,6 +20,8 @@ from bpf.app.simulation import Simulation
 from bpf.constraints.rigid import RingBlocks
 from bpf.core.conformation import Conformation, as_tensor
 from bpf.core.frame import Frame
+from bpf.core.gradient import ProjectedGradient
+from bpf.core.mesh import create_frame_mesh
 from bpf.core.problem import FrameProblem
 from bpf.fluids import Newtonian, fluid_from_parameters
 from bpf.fluids.viscoelastic import Giesekus, OldroydB, oldroyd_b_startup
@@ -53,14 +55,15 @@ def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("frame, solver", [((1.3, 0.9, 1.7), {}), ((0.7, 1.6, -0.6), {}),
                                            ((1.3, 0.9, 1.7), {"log_conformation": True}),
-                                           ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7})])
+                                           ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7}),
+                                           ((0.7, 1.6, -0.6), {"projected_gradient": True})])
 def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame, solver):
     """Start-up of simple shear in the empty frame (any L, H, γ̇; the shift sweeps the sliding edge):
     σ_xy(t) = [η_s + η_p(1 − e^{−t/λ})]γ̇ and N1(t) = 2η_pλγ̇²[1 − (1 + t/λ)e^{−t/λ}]. The
     conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
     error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
-    solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too) and
-    with DEVSS (D_h = D for a uniform gradient)."""
+    solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too),
+    with DEVSS (D_h = D for a uniform gradient) and with DEVSS-G's G (Π reproduces it)."""
     fluid = fluid_from_parameters(OLDROYD_B)
     gdot = frame[2]
     errors = []
@@ -138,19 +141,21 @@ def test_energy_identity_and_symmetry_with_particles_across_the_edge(shared):
     """With a disk and an ellipse across the sliding edge, every row: ⟨σ_xy⟩γ̇|Ω| = ∫ 2η_s D:D +
     ∫ τ_p:D (the `dissipation` column is this stress power; with DEVSS, + 2η_a ∫ (D − D_h):D), and
     ⟨σ_xy⟩ = ⟨σ_yx⟩; N1 > 0 grows."""
-    for fluid, solver in ((OLDROYD_B, {}), (GIESEKUS, {}), (OLDROYD_B, {"devss_viscosity": 0.7})):
+    for fluid, solver in ((OLDROYD_B, {}), (GIESEKUS, {}), (OLDROYD_B, {"devss_viscosity": 0.7}),
+                          (GIESEKUS, {"projected_gradient": True, "log_conformation": True})):
         bulk = run(case(fluid, PARTICLES, nx=12, dt=0.05, t_end=0.5, solver=solver), shared / f"{fluid['model']}{len(solver)}")
         assert np.max(np.abs(bulk["energy_residual"])) < 1e-9
         assert np.max(np.abs(bulk["sigma_xy"] - bulk["sigma_yx"])) < 1e-9
         assert bulk["n1_polymer"][0] == 0.0 and np.all(np.diff(bulk["n1_polymer"]) > 0)
 
 
-@pytest.mark.parametrize("devss", [0.0, 0.8])
-def test_manufactured_coupled_solution_converges(devss):
+@pytest.mark.parametrize("devss, projected", [(0.0, False), (0.8, False), (0.0, True)])
+def test_manufactured_coupled_solution_converges(devss, projected):
     """A Lees–Edwards-periodic (u, p, c) at shift 0.413 with the sources that make it an exact
     steady solution of the coupled Giesekus system, reached by time stepping at a fixed shift:
     ‖u − u_h‖ = O(h³), ‖c − c_h‖ = O(h²) (DG Q1), ‖p − p_h‖ → O(h²) (the pressure carries the
-    error of τ_p). Measured on 6, 12, 24: orders 2.9, 1.87, 1.74; the same with DEVSS (η_a = η_p)."""
+    error of τ_p). Measured on 6, 12, 24: orders 2.9, 1.87, 1.74; the same with DEVSS (η_a = η_p);
+    with DEVSS-G's projected gradient in the constitutive equation 2.97, 1.86, 1.69."""
     fluid = Giesekus(0.6, 0.8, 0.1, 0.3)
     frame = Frame(1.5, 1.0, 0.8, fluid.viscosity(0.8))
     shift = 0.413
@@ -159,7 +164,8 @@ def test_manufactured_coupled_solution_converges(devss):
     for n in (6, 12, 24):
         pb = FrameProblem(COMM, frame, 3 * n // 2, n, body_force=m.body_force, fluid=Newtonian(fluid.eta_s + devss),
                           devss_viscosity=devss)
-        conf = Conformation(pb.V, frame, fluid, 3 * n // 2, n, pb.evaluator, source=m.conformation_source)
+        conf = Conformation(pb.V, frame, fluid, 3 * n // 2, n, pb.evaluator, source=m.conformation_source,
+                            projected_gradient=projected)
         for _ in range(300):
             s = pb.solve(shift, force=conf.stokes_rhs())
             old = conf.c.x.array.copy()
@@ -193,19 +199,49 @@ def test_disk_rotates_slower_in_oldroyd_b(shared):
     assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
 
 
-def test_devss_is_consistent(shared):
-    """DEVSS (η_a = η_p) changes the answers by 2η_a (I − Π)D, which vanishes as the mesh resolves
-    D: with a disk and an ellipse across the sliding edge, its change of ⟨σ_xy⟩ falls as O(h²)
-    (measured 7.2e-3, 1.8e-3, 5.3e-4 at nx = 8, 16, 32)."""
+@pytest.mark.parametrize("solver", [{"devss_viscosity": 0.5}, {"projected_gradient": True}])
+def test_devss_is_consistent(shared, solver):
+    """DEVSS (η_a = η_p) changes the answers by 2η_a (I − Π)D, and DEVSS-G's G in the constitutive
+    equation by (Π − I)∇u there; both vanish as the mesh resolves ∇u: with a disk and an ellipse
+    across the sliding edge, their changes of ⟨σ_xy⟩ fall (measured DEVSS 7.2e-3, 1.8e-3, 5.3e-4
+    at nx = 8, 16, 32, O(h²); G 2.6e-2, 7.8e-3, 2.7e-3, 7.6e-4 to nx = 64, O(h^1.7))."""
     changes = []
     for nx in (8, 16):
         ends = []
-        for eta_a in (0.0, 0.5):
-            c = case(dict(OLDROYD_B, relaxation_time=0.5), PARTICLES, nx=nx, dt=0.02, t_end=0.4,
-                     solver={"devss_viscosity": eta_a})
-            ends.append(run(c, shared / f"{nx}_{eta_a}")["sigma_xy"][-1])
+        for options in ({}, solver):
+            c = case(dict(OLDROYD_B, relaxation_time=0.5), PARTICLES, nx=nx, dt=0.02, t_end=0.4, solver=options)
+            ends.append(run(c, shared / f"{nx}_{len(options)}")["sigma_xy"][-1])
         changes.append(abs(ends[1] - ends[0]))
     assert changes[1] < changes[0] / 2.5, changes
+
+
+@pytest.mark.parametrize("shift", [0.413, 0.0])
+def test_projected_gradient_is_second_order_and_continuous_across_the_frame_edges(shift):
+    """G = Π∇w (bpf.core.gradient) of a velocity whose gradient is Lees–Edwards periodic at the
+    shift: ‖G − ∇w‖ falls as O(h²) (measured orders 2.09, 2.05 at Δ = 0.413), which it could not if
+    the top nodes took another image than ({x − Δ}*, 0): at −Δ the order is 0.5 (the error of
+    one row of elements). A uniform gradient is reproduced to round-off at any shift."""
+    frame = Frame(1.5, 1.0, 0.8, 1.0)
+    errors = []
+    for n in (8, 16, 32):
+        mesh = create_frame_mesh(COMM, frame, 3 * n // 2, n)[0]
+        V = fem.functionspace(mesh, ("Lagrange", 2, (2,)))
+        x = ufl.SpatialCoordinate(mesh)
+        phase = 2 * np.pi * (x[0] - shift * x[1] / frame.height) / frame.length
+        exact = ufl.as_vector((0.8 * x[1] + 0.1 * ufl.sin(phase) * (1 + 0.3 * ufl.cos(2 * np.pi * x[1])),
+                               0.07 * ufl.cos(phase + 0.4)))
+        w = fem.Function(V)
+        w.interpolate(fem.Expression(exact, V.element.interpolation_points()))
+        projection = ProjectedGradient(w, frame, 3 * n // 2)
+        errors.append(l2_norm(projection.project(shift) - ufl.grad(exact), mesh))
+        if n == 8:
+            A = np.array([[0.3, -1.1], [0.7, 0.2]])
+            w.interpolate(lambda p: A @ p[:2])
+            G = projection.project(shift + 0.17)
+            assert l2_norm(G - ufl.as_matrix(A.tolist()), mesh) < 1e-12
+        projection.destroy()
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 1.9), (errors, orders)
 
 
 def test_log_conformation_agrees_with_the_conformation(shared):
@@ -264,12 +300,15 @@ def test_two_grid_error_bars_carry_their_own_conformation(shared):
       "relaxation_time": None, "devss": 0.5}, "solver.devss_viscosity = 0.5 stabilises a viscoelastic fluid"),
     ({"model": "newtonian", "viscosity": 1.0, "solvent_viscosity": None, "polymer_viscosity": None,
       "relaxation_time": None, "log": True}, "solver.log_conformation = true needs a viscoelastic [fluid]"),
+    ({"model": "newtonian", "viscosity": 1.0, "solvent_viscosity": None, "polymer_viscosity": None,
+      "relaxation_time": None, "projected": True}, "solver.projected_gradient = true needs a viscoelastic [fluid]"),
 ])
 def test_bad_viscoelastic_tables_are_named(change, message):
     fluid = {k: v for k, v in dict(copy.deepcopy(OLDROYD_B), **change).items()
-             if v is not None and k not in ("devss", "log")}
+             if v is not None and k not in ("devss", "log", "projected")}
     solver = {"devss_viscosity": change["devss"]} if "devss" in change else {}
     solver.update({"log_conformation": change["log"]} if "log" in change else {})
+    solver.update({"projected_gradient": change["projected"]} if "projected" in change else {})
     raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "mesh": {"nx": 4, "ny": 4},
            "time": {"dt": 0.1, "t_end": 0.1}, "fluid": fluid, "solver": solver}
     with pytest.raises(CaseError) as err:

@@ -63,6 +63,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
                                         "for a small solvent viscosity (bpf/core/devss.py)"),
         "log_conformation": (bool, False, "a viscoelastic [fluid]: evolve ψ = log c (Fattal & Kupferman), "
                                           "positive definite at any Weissenberg number, instead of c itself"),
+        "projected_gradient": (bool, False, "a viscoelastic [fluid]: the constitutive equation sees G, the continuous "
+                                            "bilinear L² projection of ∇u (DEVSS-G/DG; bpf/core/gradient.py), instead of ∇u"),
     },
     "collocation": {
         "spacing": (float, 0.5, "collocation point spacing along particle boundaries, in element sizes (0.5: two points per element, the wall model's continuous-wall limit)"),
@@ -319,8 +321,9 @@ def _solver(case: dict[str, Any], errors: list[str]) -> None:
     elif isinstance(eta_a, float) and eta_a > 0 and not viscoelastic:
         errors.append(f"solver.devss_viscosity = {eta_a:g} stabilises a viscoelastic fluid; the "
                       f"{case['fluid'].get('model')} fluid has no polymer stress (set it to 0)")
-    if case["solver"].get("log_conformation") is True and not viscoelastic:
-        errors.append("solver.log_conformation = true needs a viscoelastic [fluid] (model = \"oldroyd_b\" or \"giesekus\")")
+    for key in ("log_conformation", "projected_gradient"):
+        if case["solver"].get(key) is True and not viscoelastic:
+            errors.append(f"solver.{key} = true needs a viscoelastic [fluid] (model = \"oldroyd_b\" or \"giesekus\")")
     if isinstance(case["solver"].get("fluid_iteration"), str) and case["solver"]["fluid_iteration"] not in FLUID_ITERATIONS:
         errors.append(f"solver.fluid_iteration must be one of {', '.join(FLUID_ITERATIONS)}, got "
                       f"{case['solver']['fluid_iteration']!r}" + _suggest(case["solver"]["fluid_iteration"], FLUID_ITERATIONS))

@@ -250,12 +250,12 @@ class Simulation:
         # so the coarse mesh of the two-grid estimate is solved every step
         self.conformation = self.coarse_conformation = None
         if viscoelastic:
-            log = s["log_conformation"]
+            form = dict(log=s["log_conformation"], projected_gradient=s["projected_gradient"])
             self.conformation = Conformation(self.problem.V, self.frame, self.fluid, nx, ny, self.problem.evaluator,
-                                             log=log)
+                                             **form)
             if self.coarse is not None:
                 self.coarse_conformation = Conformation(self.coarse.V, self.frame, self.fluid, nx // 2, ny // 2,
-                                                        self.coarse.evaluator, log=log)
+                                                        self.coarse.evaluator, **form)
         self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
         tc = case["time"]
         self.dt, self.t_end = tc["dt"], tc["t_end"]

@@ -46,6 +46,7 @@ from petsc4py import PETSc
 
 from bpf.core.blocks import petsc_aij
 from bpf.core.frame import Frame
+from bpf.core.gradient import ProjectedGradient
 from bpf.core.pointeval import PointEvaluator
 from bpf.core.system import SolverError
 from bpf.fluids.base import strain_rate
@@ -155,10 +156,12 @@ class Conformation:
     def __init__(self, V: fem.FunctionSpace, frame: Frame, fluid: Viscoelastic, nx: int, ny: int,
                  velocity_evaluator: PointEvaluator | None = None,
                  source: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None,
-                 log: bool = False):
+                 log: bool = False, projected_gradient: bool = False):
         """``source(x)``: a 2×2 tensor added to the right-hand side of the constitutive equation
         (a manufactured solution's; none in a run). ``log``: evolve ψ = log c (the field ``c``
-        then holds ψ; ``tensor`` is c either way)."""
+        then holds ψ; ``tensor`` is c either way). ``projected_gradient``: the stretching (and
+        the log-conformation's decomposition) sees G = Π∇u*, the continuous projection of
+        DEVSS-G/DG (bpf.core.gradient), instead of ∇u*."""
         mesh = V.mesh
         self.comm: MPI.Comm = mesh.comm
         self.frame, self.fluid, self.nx, self.ny = frame, fluid, int(nx), int(ny)
@@ -183,7 +186,8 @@ class Conformation:
 
         C, T = as_tensor(ufl.TrialFunction(W)), as_tensor(ufl.TestFunction(W))
         w, n = self._w, ufl.FacetNormal(mesh)
-        grad_w = ufl.grad(w)
+        self.gradient = ProjectedGradient(w, frame, self.nx) if projected_gradient else None
+        grad_w = self.gradient.G if self.gradient is not None else ufl.grad(w)
         a0, a1, a2 = self._bdf[0], self._bdf[1], self._bdf[2]
         c_n, c_nm1, c_star = as_tensor(self.c), as_tensor(self.c_prev), as_tensor(self._c_star)
         history = a0 * C + a1 * c_n + a2 * c_nm1 + ufl.dot(ufl.grad(C), w)
@@ -263,6 +267,8 @@ class Conformation:
             self._w.x.array[:] = u.x.array
             self._c_star.x.array[:] = self.c.x.array
             self._bdf.value = np.array([1.0, -1.0, 0.0]) / dt
+        if self.gradient is not None:
+            self.gradient.project(shift)  # G of u*, continuous across the sliding edge at tᵏ⁺¹
         A = self._A
         A.zeroEntries()
         assemble_matrix(A, self._a)
@@ -372,6 +378,8 @@ class Conformation:
 
     def destroy(self) -> None:
         self._ksp.destroy()
+        if self.gradient is not None:
+            self.gradient.destroy()
         if self._M is not None:
             self._M.destroy()
         self._A.destroy()

@@ -1,0 +1,156 @@
+"""DEVSS-G's velocity gradient G: the L² projection of ∇u onto continuous bilinear tensors of the
+sliding bi-periodic frame, for the constitutive equation.
+
+DEVSS-G/DG (Liu, Bornside, Armstrong & Brown 1998; Baaijens 1998; Hwang, Hulsen & Meijer 2004)
+lets the constitutive equation of the conformation see G = Π∇u, a continuous interpolation of
+the velocity gradient, instead of ∇u itself (discontinuous across elements for Q2 velocity).
+In bpf's decoupled scheme (bpf.core.conformation) the constitutive step needs only the velocity
+already solved, so G is a projection after the Stokes solve and the nest system stays symmetric:
+
+    find G ∈ Q1ᶜ (four components, periodic)  with  ∫ G : T dA = ∫ ∇u* : T dA   for every T.
+
+Q1ᶜ is continuous in the frame and across both edge pairs: a node of Γ2 (x = L) is its partner
+of Γ4 (x = 0), and a node of Γ3 (y = H) takes the linear interpolant of Γ1's trace at its image
+({x − Δ}*, 0) under the current shift (∇u has no jump across the sliding edge: the velocity's
+jump γ̇H is uniform). With the slaves-to-masters map P (sparse, rebuilt each step since Δ moves)
+the projection solves PᵀMP g = Pᵀb for the masters and sets G = Pg. A uniform gradient is
+reproduced exactly at any shift (the interpolation weights sum to one).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mpi4py import MPI
+
+import numpy as np
+import scipy.sparse as sp
+import ufl
+from dolfinx import fem
+from dolfinx.fem.petsc import assemble_matrix, assemble_vector
+from petsc4py import PETSc
+
+from bpf.core.blocks import gather_side, petsc_aij, space_layout
+from bpf.core.frame import Frame
+
+#: (xx, xy, yx, yy): a tensor node's four blocked dofs
+COMPONENTS = 4
+
+
+def gradient_space(mesh) -> fem.FunctionSpace:
+    """Continuous bilinear 2×2 tensors (the G of DEVSS-G/DG)."""
+    return fem.functionspace(mesh, ("Lagrange", 1, (2, 2)))
+
+
+@dataclass(frozen=True)
+class FrameSides:
+    """The nodes of the frame's four edges (global node indices, replicated on every rank)."""
+
+    size: int  # global nodes
+    right: np.ndarray  # Γ2 (x = L) below y = H, by height
+    left: np.ndarray  # their partners on Γ4 (x = 0)
+    top: np.ndarray  # Γ3 (y = H), corners included
+    x_top: np.ndarray
+    bottom: np.ndarray  # Γ1 (y = 0), by abscissa from 0 to L
+    x_bottom: np.ndarray
+
+
+def frame_sides(Q: fem.FunctionSpace, frame: Frame, h: float) -> FrameSides:
+    L, H = frame.length, frame.height
+    tol = 1e-6 * h
+    y_right, right = gather_side(Q, 0, L, tol)
+    y_left, left = gather_side(Q, 0, 0.0, tol)
+    x_top, top = gather_side(Q, 1, H, tol)
+    x_bottom, bottom = gather_side(Q, 1, 0.0, tol)
+    if len(right) != len(left) or np.max(np.abs(y_right - y_left), initial=0.0) > tol:
+        raise RuntimeError("the nodes of Γ2 and Γ4 do not match: the mesh is not periodic")
+    if len(bottom) < 2 or abs(x_bottom[0]) > tol or abs(x_bottom[-1] - L) > tol:
+        raise RuntimeError("Γ1's nodes do not span [0, L]: the mesh is not the frame's")
+    below = y_right < H - tol
+    return FrameSides(Q.dofmap.index_map.size_global, right[below], left[below], top, x_top, bottom, x_bottom)
+
+
+def periodic_map(sides: FrameSides, length: float, shift: float) -> sp.csr_matrix:
+    """The node map P (nodes × nodes) of the sliding bi-periodic Q1ᶜ at shift Δ: identity on the
+    masters (the nodes off Γ2 and Γ3), Γ2's nodes below y = H onto Γ4's, and Γ3's nodes (corners
+    too) onto the linear interpolant of Γ1 at their images ({x − Δ}*, 0), Γ1's right end being
+    Γ4's bottom node."""
+    n = sides.size
+    master = np.arange(n)
+    master[sides.right] = sides.left
+    bottom = master[sides.bottom]  # Γ1's right end → Γ4's bottom node
+    xb = sides.x_bottom
+    image = np.mod(sides.x_top - shift, length)
+    j = np.clip(np.searchsorted(xb, image, side="right") - 1, 0, len(xb) - 2)
+    t = np.clip((image - xb[j]) / (xb[j + 1] - xb[j]), 0.0, 1.0)
+    slave = np.zeros(n, dtype=bool)
+    slave[sides.right] = slave[sides.top] = True
+    own = np.flatnonzero(~slave)
+    rows = np.concatenate([own, sides.right, sides.top, sides.top])
+    cols = np.concatenate([own, sides.left, bottom[j], bottom[j + 1]])
+    vals = np.concatenate([np.ones(len(own) + len(sides.right)), 1 - t, t])
+    P = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    P.sum_duplicates()
+    return P
+
+
+class ProjectedGradient:
+    """G = Π∇w of one velocity Function ``w`` on one frame mesh; ``project(shift)`` updates ``G``."""
+
+    def __init__(self, w: fem.Function, frame: Frame, nx: int):
+        mesh = w.function_space.mesh
+        self.comm: MPI.Comm = mesh.comm
+        self.frame, self.h = frame, frame.length / nx
+        self.Q = gradient_space(mesh)
+        self.G = fem.Function(self.Q, name="projected_velocity_gradient")
+        self._layout = space_layout(self.Q)
+        G, T = ufl.TrialFunction(self.Q), ufl.TestFunction(self.Q)
+        self._M = assemble_matrix(fem.form(ufl.inner(G, T) * ufl.dx))
+        self._M.assemble()
+        self._b = fem.form(ufl.inner(ufl.grad(w), T) * ufl.dx)
+        self._sides = frame_sides(self.Q, frame, self.h)
+        slaves = np.concatenate([self._sides.right, self._sides.top])
+        S = sp.csr_matrix((np.ones(COMPONENTS * len(slaves)),
+                           ((COMPONENTS * slaves[:, None] + np.arange(COMPONENTS)).ravel(),) * 2),
+                          shape=(self._layout[1],) * 2)
+        self._S = petsc_aij(S, self._layout, self._layout, self.comm)  # the slaves' identity rows
+        self._ksp = PETSc.KSP().create(self.comm)
+        self._ksp.setType("cg")
+        self._ksp.getPC().setType("jacobi")
+        self._ksp.setTolerances(rtol=1e-14, atol=1e-300, max_it=1000)
+        self.iterations = 0
+        self._A = self._P = None
+
+    def project(self, shift: float) -> fem.Function:
+        """G for the current w, continuous across Γ3/Γ1 under the shift ``shift``."""
+        nodes = periodic_map(self._sides, self.frame.length, shift)
+        P = petsc_aij(sp.kron(nodes, sp.identity(COMPONENTS), format="csr"), self._layout, self._layout, self.comm)
+        A = self._M.PtAP(P)  # PᵀMP: the masters' mass matrix, the slaves' rows empty
+        A.axpy(1.0, self._S, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        b = assemble_vector(self._b)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        r, g = P.createVecRight(), P.createVecRight()
+        P.multTranspose(b, r)
+        self._ksp.setOperators(A)
+        self._ksp.solve(r, g)
+        self.iterations = self._ksp.getIterationNumber()
+        if self._ksp.getConvergedReason() < 0:
+            raise RuntimeError(f"the projection of ∇u did not converge (KSP reason {self._ksp.getConvergedReason()})")
+        out = P.createVecLeft()
+        P.mult(g, out)
+        n = self._layout[0]
+        self.G.x.array[:n] = out.array_r[:n]
+        self.G.x.scatter_forward()
+        for obj in (b, r, g, out, P):
+            obj.destroy()
+        if self._A is not None:
+            self._A.destroy()
+        self._A = A
+        return self.G
+
+    def destroy(self) -> None:
+        self._ksp.destroy()
+        self._M.destroy()
+        self._S.destroy()
+        if self._A is not None:
+            self._A.destroy()
