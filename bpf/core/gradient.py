@@ -94,6 +94,41 @@ def periodic_map(sides: FrameSides, length: float, shift: float) -> sp.csr_matri
     return P
 
 
+def _without_zeros(A: PETSc.Mat) -> PETSc.Mat:
+    """``A`` (assembled here) without its stored zeros: a blocked space's sparsity couples all four
+    components of a node pair, the mass matrix only equal ones (a quarter of the entries)."""
+    A.assemble()
+    indptr, cols, vals = A.getValuesCSR()
+    keep = vals != 0.0
+    kept_before = np.concatenate([[0], np.cumsum(keep)])  # entries kept before each position
+    out = PETSc.Mat().createAIJ(A.getSizes(), csr=(kept_before[indptr].astype(PETSc.IntType),
+                                                   cols[keep].astype(PETSc.IntType), vals[keep]), comm=A.getComm())
+    out.assemble()
+    A.destroy()
+    return out
+
+
+class _MasterMass:
+    """The projection's operator x ↦ PᵀMPx, plus x itself on the slaves (whose rows PᵀMP leaves
+    empty), applied without forming PᵀMP: P changes every step, M never."""
+
+    def __init__(self, M: PETSc.Mat, slaves: np.ndarray):
+        self.M, self.slaves = M, slaves  # slaves: owned local indices
+        self.P: PETSc.Mat | None = None
+        self._Px, self._MPx = M.createVecs()
+
+    def mult(self, mat: PETSc.Mat, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        self.P.mult(x, self._Px)
+        self.M.mult(self._Px, self._MPx)
+        self.P.multTranspose(self._MPx, y)
+        y.array[self.slaves] += x.array_r[self.slaves]
+
+    def destroy(self, mat: PETSc.Mat | None = None) -> None:
+        """Called by petsc4py when the shell matrix is destroyed."""
+        self._Px.destroy()
+        self._MPx.destroy()
+
+
 class ProjectedGradient:
     """G = Π∇w of one velocity Function ``w`` on one frame mesh; ``project(shift)`` updates ``G``."""
 
@@ -105,52 +140,49 @@ class ProjectedGradient:
         self.G = fem.Function(self.Q, name="projected_velocity_gradient")
         self._layout = space_layout(self.Q)
         G, T = ufl.TrialFunction(self.Q), ufl.TestFunction(self.Q)
-        self._M = assemble_matrix(fem.form(ufl.inner(G, T) * ufl.dx))
-        self._M.assemble()
+        self._M = _without_zeros(assemble_matrix(fem.form(ufl.inner(G, T) * ufl.dx)))
         self._b = fem.form(ufl.inner(ufl.grad(w), T) * ufl.dx)
         self._sides = frame_sides(self.Q, frame, self.h)
         slaves = np.concatenate([self._sides.right, self._sides.top])
-        S = sp.csr_matrix((np.ones(COMPONENTS * len(slaves)),
-                           ((COMPONENTS * slaves[:, None] + np.arange(COMPONENTS)).ravel(),) * 2),
-                          shape=(self._layout[1],) * 2)
-        self._S = petsc_aij(S, self._layout, self._layout, self.comm)  # the slaves' identity rows
+        dofs = (COMPONENTS * slaves[:, None] + np.arange(COMPONENTS)).ravel()
+        r0 = self.comm.exscan(self._layout[0]) or 0
+        own = dofs[(dofs >= r0) & (dofs < r0 + self._layout[0])] - r0
+        self._operator = _MasterMass(self._M, np.sort(own).astype(np.int64))
+        self._A = PETSc.Mat().createPython((self._layout, self._layout), self._operator, comm=self.comm)
+        self._A.setUp()
+        # CG without a preconditioner: on the frame's uniform periodic mesh the diagonal of PᵀMP is
+        # uniform, so Jacobi would only rescale (the mass matrix's condition number is about 9)
         self._ksp = PETSc.KSP().create(self.comm)
         self._ksp.setType("cg")
-        self._ksp.getPC().setType("jacobi")
+        self._ksp.getPC().setType("none")
         self._ksp.setTolerances(rtol=1e-14, atol=1e-300, max_it=1000)
+        self._ksp.setOperators(self._A)
         self.iterations = 0
-        self._A = self._P = None
 
     def project(self, shift: float) -> fem.Function:
         """G for the current w, continuous across Γ3/Γ1 under the shift ``shift``."""
         nodes = periodic_map(self._sides, self.frame.length, shift)
         P = petsc_aij(sp.kron(nodes, sp.identity(COMPONENTS), format="csr"), self._layout, self._layout, self.comm)
-        A = self._M.PtAP(P)  # PᵀMP: the masters' mass matrix, the slaves' rows empty
-        A.axpy(1.0, self._S, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        self._operator.P = P
         b = assemble_vector(self._b)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        r, g = P.createVecRight(), P.createVecRight()
-        P.multTranspose(b, r)
-        self._ksp.setOperators(A)
-        self._ksp.solve(r, g)
-        self.iterations = self._ksp.getIterationNumber()
-        if self._ksp.getConvergedReason() < 0:
-            raise RuntimeError(f"the projection of ∇u did not converge (KSP reason {self._ksp.getConvergedReason()})")
-        out = P.createVecLeft()
-        P.mult(g, out)
-        n = self._layout[0]
-        self.G.x.array[:n] = out.array_r[:n]
-        self.G.x.scatter_forward()
-        for obj in (b, r, g, out, P):
-            obj.destroy()
-        if self._A is not None:
-            self._A.destroy()
-        self._A = A
+        r, g, out = P.createVecRight(), P.createVecRight(), P.createVecLeft()
+        try:
+            P.multTranspose(b, r)
+            self._ksp.solve(r, g)
+            self.iterations = self._ksp.getIterationNumber()
+            if self._ksp.getConvergedReason() < 0:
+                raise RuntimeError(f"the projection of ∇u did not converge (KSP reason {self._ksp.getConvergedReason()})")
+            P.mult(g, out)
+            n = self._layout[0]
+            self.G.x.array[:n] = out.array_r[:n]
+            self.G.x.scatter_forward()
+        finally:
+            for obj in (b, r, g, out, P):
+                obj.destroy()
+            self._operator.P = None
         return self.G
 
     def destroy(self) -> None:
-        self._ksp.destroy()
-        self._M.destroy()
-        self._S.destroy()
-        if self._A is not None:
-            self._A.destroy()
+        for obj in (self._ksp, self._A, self._M):  # the shell matrix's destroy releases its operator
+            obj.destroy()
