@@ -93,13 +93,19 @@ def interior_conformation(folder: Path) -> dict:
             "trace_inside_max": float(np.max((c[:, 2] + c[:, 4])[r < 0.8 * RADIUS]))}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
+def study_parser(description: str, name: str) -> argparse.ArgumentParser:
+    """The viscoelastic studies' options: runs side by side, finished ones kept, and where the run
+    folders (out/<name>/) and the table (results/<name>.csv) go."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--reuse", action="store_true")
-    ap.add_argument("--root", type=Path, default=Path("out/viscoelastic_convergence"))
-    ap.add_argument("--out", type=Path, default=Path("results/viscoelastic_convergence.csv"))
-    args = ap.parse_args()
+    ap.add_argument("--reuse", action="store_true", help="keep the finished runs of the very same cases")
+    ap.add_argument("--root", type=Path, default=Path("out") / name)
+    ap.add_argument("--out", type=Path, default=Path("results") / f"{name}.csv")
+    return ap
+
+
+def main() -> None:
+    args = study_parser(__doc__, "viscoelastic_convergence").parse_args()
     plan = studies()
     codes = run_cases({k: case(*v) for k, v in plan.items()}, args.root, workers=args.workers,
                       reuse_complete=args.reuse)

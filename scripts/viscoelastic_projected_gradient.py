@@ -14,10 +14,7 @@ Run:  docker/run python3 scripts/viscoelastic_projected_gradient.py [--workers 2
 Writes out/viscoelastic_projected_gradient/<case>/ and results/viscoelastic_projected_gradient.csv.
 """
 
-import argparse
-from pathlib import Path
-
-from viscoelastic_convergence import case, disk_end, measure
+from viscoelastic_convergence import case, disk_end, measure, study_parser
 
 from bpf.app.batch import run_cases
 from bpf.app.io import write_rows
@@ -45,12 +42,7 @@ def study_case(shape: str, wi: float, nx: int, t_end: float, beta: float, projec
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--reuse", action="store_true")
-    ap.add_argument("--root", type=Path, default=Path("out/viscoelastic_projected_gradient"))
-    ap.add_argument("--out", type=Path, default=Path("results/viscoelastic_projected_gradient.csv"))
-    args = ap.parse_args()
+    args = study_parser(__doc__, "viscoelastic_projected_gradient").parse_args()
     plan = studies()
     codes = run_cases({k: study_case(*v) for k, v in plan.items()}, args.root, workers=args.workers,
                       reuse_complete=args.reuse)

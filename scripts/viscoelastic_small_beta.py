@@ -12,10 +12,7 @@ Run:  docker/run python3 scripts/viscoelastic_small_beta.py [--workers 2] [--reu
 Writes out/viscoelastic_small_beta/<case>/ and results/viscoelastic_small_beta.csv.
 """
 
-import argparse
-from pathlib import Path
-
-from viscoelastic_convergence import case, disk_end, measure
+from viscoelastic_convergence import case, disk_end, measure, study_parser
 
 from bpf.app.batch import run_cases
 from bpf.app.io import write_rows
@@ -31,12 +28,7 @@ def small_beta_case(wi: float, nx: int, devss: bool) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--reuse", action="store_true")
-    ap.add_argument("--root", type=Path, default=Path("out/viscoelastic_small_beta"))
-    ap.add_argument("--out", type=Path, default=Path("results/viscoelastic_small_beta.csv"))
-    args = ap.parse_args()
+    args = study_parser(__doc__, "viscoelastic_small_beta").parse_args()
     plan = {f"disk_wi{wi:g}_nx{nx}_{'devss' if devss else 'plain'}": (wi, nx, devss)
             for wi in (0.5, 1.0) for nx in (32, 64) for devss in (False, True)}
     codes = run_cases({k: small_beta_case(*v) for k, v in plan.items()}, args.root, workers=args.workers,
