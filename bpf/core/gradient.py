@@ -32,6 +32,7 @@ from petsc4py import PETSc
 
 from bpf.core.blocks import gather_side, petsc_aij, space_layout
 from bpf.core.frame import Frame
+from bpf.core.system import SolverError
 
 #: (xx, xy, yx, yy): a tensor node's four blocked dofs
 COMPONENTS = 4
@@ -56,6 +57,7 @@ class FrameSides:
 
 
 def frame_sides(Q: fem.FunctionSpace, frame: Frame, h: float) -> FrameSides:
+    """The edges' nodes of ``Q`` (once per mesh: they do not move with the shift)."""
     L, H = frame.length, frame.height
     tol = 1e-6 * h
     y_right, right = gather_side(Q, 0, L, tol)
@@ -172,7 +174,8 @@ class ProjectedGradient:
             self._ksp.solve(r, g)
             self.iterations = self._ksp.getIterationNumber()
             if self._ksp.getConvergedReason() < 0:
-                raise RuntimeError(f"the projection of ∇u did not converge (KSP reason {self._ksp.getConvergedReason()})")
+                raise SolverError(f"the projection of ∇u (solver.projected_gradient) did not converge "
+                                  f"(KSP reason {self._ksp.getConvergedReason()} after {self.iterations} CG iterations)")
             P.mult(g, out)
             n = self._layout[0]
             self.G.x.array[:n] = out.array_r[:n]
