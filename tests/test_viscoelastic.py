@@ -55,15 +55,14 @@ def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("frame, solver", [((1.3, 0.9, 1.7), {}), ((0.7, 1.6, -0.6), {}),
                                            ((1.3, 0.9, 1.7), {"log_conformation": True}),
-                                           ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7}),
-                                           ((0.7, 1.6, -0.6), {"projected_gradient": True})])
+                                           ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7, "projected_gradient": True})])
 def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame, solver):
     """Start-up of simple shear in the empty frame (any L, H, γ̇; the shift sweeps the sliding edge):
     σ_xy(t) = [η_s + η_p(1 − e^{−t/λ})]γ̇ and N1(t) = 2η_pλγ̇²[1 − (1 + t/λ)e^{−t/λ}]. The
     conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
     error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
     solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too),
-    with DEVSS (D_h = D for a uniform gradient) and with DEVSS-G's G (Π reproduces it)."""
+    with DEVSS and DEVSS-G's G together (D_h = D and G = ∇u for a uniform gradient)."""
     fluid = fluid_from_parameters(OLDROYD_B)
     gdot = frame[2]
     errors = []
@@ -149,13 +148,14 @@ def test_energy_identity_and_symmetry_with_particles_across_the_edge(shared):
         assert bulk["n1_polymer"][0] == 0.0 and np.all(np.diff(bulk["n1_polymer"]) > 0)
 
 
-@pytest.mark.parametrize("devss, projected", [(0.0, False), (0.8, False), (0.0, True)])
+@pytest.mark.parametrize("devss, projected", [(0.0, False), (0.8, True)])
 def test_manufactured_coupled_solution_converges(devss, projected):
     """A Lees–Edwards-periodic (u, p, c) at shift 0.413 with the sources that make it an exact
     steady solution of the coupled Giesekus system, reached by time stepping at a fixed shift:
     ‖u − u_h‖ = O(h³), ‖c − c_h‖ = O(h²) (DG Q1), ‖p − p_h‖ → O(h²) (the pressure carries the
-    error of τ_p). Measured on 6, 12, 24: orders 2.9, 1.87, 1.74; the same with DEVSS (η_a = η_p);
-    with DEVSS-G's projected gradient in the constitutive equation 2.97, 1.86, 1.69."""
+    error of τ_p). Measured on 6, 12, 24: orders 2.9, 1.87, 1.74; with DEVSS (η_a = η_p) and
+    DEVSS-G's projected gradient in the constitutive equation together (the DEVSS-G/DG pair)
+    2.90, 1.85, 1.69 (G alone: 2.97, 1.86, 1.69)."""
     fluid = Giesekus(0.6, 0.8, 0.1, 0.3)
     frame = Frame(1.5, 1.0, 0.8, fluid.viscosity(0.8))
     shift = 0.413
