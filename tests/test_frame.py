@@ -7,6 +7,7 @@ import pytest
 import scipy.integrate
 from conftest import COMM, l2_norm
 
+from bpf.core.blocks import owned_nodes, periodic_pair
 from bpf.core.frame import BOTTOM, LEFT, RIGHT, TOP, Frame
 from bpf.verification.manufactured import Manufactured
 from bpf.constraints.mortar import quadratic_trace
@@ -133,3 +134,19 @@ def test_missing_pressure_gauge_is_a_clear_error(problem):
     finally:
         blocks.update(saved)
         problem._discard()
+
+
+def test_periodic_pair_faces_nodes_and_refuses_a_mesh_that_is_not_periodic(problem):
+    """Γ4's velocity nodes and their partners on Γ2 face each other (same height, x = 0 and x = L);
+    sides that do not face (here: Γ2 looked for at the wrong abscissa) are a named error."""
+    tol = 1e-6 * problem.h
+    y, left, right = periodic_pair(problem.V, FRAME.length, tol)
+    assert len(y) == 2 * 5 + 1 and y[0] == pytest.approx(0.0, abs=tol) and y[-1] == pytest.approx(FRAME.height)
+    x = np.zeros((problem.V.dofmap.index_map.size_global, 2))
+    coords, nodes = owned_nodes(problem.V)
+    x[nodes] = coords
+    x = COMM.allreduce(x)
+    assert np.allclose(x[left], np.column_stack([np.zeros_like(y), y]), atol=tol)
+    assert np.allclose(x[right], np.column_stack([np.full_like(y, FRAME.length), y]), atol=tol)
+    with pytest.raises(RuntimeError, match="Γ2 and Γ4 do not match: the mesh is not periodic"):
+        periodic_pair(problem.V, FRAME.length - problem.h / 4, tol)

@@ -6,7 +6,7 @@ import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
 
-from bpf.core.blocks import gather_side, row_range
+from bpf.core.blocks import periodic_pair, row_range
 from bpf.constraints.base import Instant
 from bpf.core.frame import Frame
 from bpf.core.system import Field
@@ -20,11 +20,7 @@ def horizontal_periodicity(V: fem.FunctionSpace, frame: Frame, h: float) -> tupl
     Returns the global CSR block (rows 2k + c, columns of the blocked velocity space) and the
     node ordinates y_k. The row multipliers λʰ are nodal forces: ⟨λʰ, ·⟩ ≈ Σ_k λʰ_k · (·)(y_k).
     """
-    tol = 1e-6 * h
-    y_left, left = gather_side(V, 0, 0.0, tol)
-    y_right, right = gather_side(V, 0, frame.length, tol)
-    if len(left) != len(right) or np.max(np.abs(y_left - y_right), initial=0.0) > tol:
-        raise RuntimeError("the velocity nodes of Γ2 and Γ4 do not match: the mesh is not periodic")
+    y_left, left, right = periodic_pair(V, frame.length, 1e-6 * h)
     n = len(left)
     rows = np.repeat(np.arange(2 * n), 2)
     comp = np.tile([0, 1], n)

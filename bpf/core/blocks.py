@@ -87,3 +87,16 @@ def gather_side(
     n = np.concatenate([p[1] for p in parts])
     order = np.argsort(s, kind="stable")
     return s[order], n[order]
+
+
+def periodic_pair(V: fem.FunctionSpace, length: float, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nodes of Γ4 (x = 0) and their partners on Γ2 (x = L), by height (replicated on every rank).
+
+    Returns the ordinates, Γ4's and Γ2's global node indices; a mesh whose nodes of the two sides
+    do not face each other is refused (the frame's periodicity would not be conforming).
+    """
+    y_left, left = gather_side(V, 0, 0.0, tol)
+    y_right, right = gather_side(V, 0, length, tol)
+    if len(left) != len(right) or np.max(np.abs(y_left - y_right), initial=0.0) > tol:
+        raise RuntimeError("the nodes of Γ2 and Γ4 do not match: the mesh is not periodic")
+    return y_left, left, right

@@ -30,7 +30,7 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
-from bpf.core.blocks import gather_side, petsc_aij, space_layout
+from bpf.core.blocks import gather_side, periodic_pair, petsc_aij, space_layout
 from bpf.core.frame import Frame
 from bpf.core.system import SolverError
 
@@ -45,53 +45,51 @@ def gradient_space(mesh) -> fem.FunctionSpace:
 
 @dataclass(frozen=True)
 class FrameSides:
-    """The nodes of the frame's four edges (global node indices, replicated on every rank)."""
+    """What the node map needs of the frame's edges, once per mesh (global node indices, replicated
+    on every rank): all but Γ3's interpolation is independent of the shift."""
 
     size: int  # global nodes
     right: np.ndarray  # Γ2 (x = L) below y = H, by height
     left: np.ndarray  # their partners on Γ4 (x = 0)
     top: np.ndarray  # Γ3 (y = H), corners included
     x_top: np.ndarray
-    bottom: np.ndarray  # Γ1 (y = 0), by abscissa from 0 to L
+    bottom: np.ndarray  # Γ1's masters (y = 0) by abscissa from 0 to L: its right end is Γ4's bottom node
     x_bottom: np.ndarray
+    masters: np.ndarray  # the nodes off Γ2 and Γ3, which P maps onto themselves
 
 
 def frame_sides(Q: fem.FunctionSpace, frame: Frame, h: float) -> FrameSides:
     """The edges' nodes of ``Q`` (once per mesh: they do not move with the shift)."""
     L, H = frame.length, frame.height
     tol = 1e-6 * h
-    y_right, right = gather_side(Q, 0, L, tol)
-    y_left, left = gather_side(Q, 0, 0.0, tol)
+    y, left, right = periodic_pair(Q, L, tol)
     x_top, top = gather_side(Q, 1, H, tol)
     x_bottom, bottom = gather_side(Q, 1, 0.0, tol)
-    if len(right) != len(left) or np.max(np.abs(y_right - y_left), initial=0.0) > tol:
-        raise RuntimeError("the nodes of Γ2 and Γ4 do not match: the mesh is not periodic")
     if len(bottom) < 2 or abs(x_bottom[0]) > tol or abs(x_bottom[-1] - L) > tol:
         raise RuntimeError("Γ1's nodes do not span [0, L]: the mesh is not the frame's")
-    below = y_right < H - tol
-    return FrameSides(Q.dofmap.index_map.size_global, right[below], left[below], top, x_top, bottom, x_bottom)
+    below = y < H - tol
+    right, left = right[below], left[below]
+    n = Q.dofmap.index_map.size_global
+    master = np.arange(n)
+    master[right] = left
+    slave = np.zeros(n, dtype=bool)
+    slave[right] = slave[top] = True
+    return FrameSides(n, right, left, top, x_top, master[bottom], x_bottom, np.flatnonzero(~slave))
 
 
 def periodic_map(sides: FrameSides, length: float, shift: float) -> sp.csr_matrix:
     """The node map P (nodes × nodes) of the sliding bi-periodic Q1ᶜ at shift Δ: identity on the
-    masters (the nodes off Γ2 and Γ3), Γ2's nodes below y = H onto Γ4's, and Γ3's nodes (corners
-    too) onto the linear interpolant of Γ1 at their images ({x − Δ}*, 0), Γ1's right end being
-    Γ4's bottom node."""
-    n = sides.size
-    master = np.arange(n)
-    master[sides.right] = sides.left
-    bottom = master[sides.bottom]  # Γ1's right end → Γ4's bottom node
+    masters, Γ2's nodes below y = H onto Γ4's, and Γ3's nodes (corners too) onto the linear
+    interpolant of Γ1 at their images ({x − Δ}*, 0)."""
     xb = sides.x_bottom
     image = np.mod(sides.x_top - shift, length)
     j = np.clip(np.searchsorted(xb, image, side="right") - 1, 0, len(xb) - 2)
     t = np.clip((image - xb[j]) / (xb[j + 1] - xb[j]), 0.0, 1.0)
-    slave = np.zeros(n, dtype=bool)
-    slave[sides.right] = slave[sides.top] = True
-    own = np.flatnonzero(~slave)
+    own = sides.masters
     rows = np.concatenate([own, sides.right, sides.top, sides.top])
-    cols = np.concatenate([own, sides.left, bottom[j], bottom[j + 1]])
+    cols = np.concatenate([own, sides.left, sides.bottom[j], sides.bottom[j + 1]])
     vals = np.concatenate([np.ones(len(own) + len(sides.right)), 1 - t, t])
-    P = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    P = sp.csr_matrix((vals, (rows, cols)), shape=(sides.size, sides.size))
     P.sum_duplicates()
     return P
 
