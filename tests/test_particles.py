@@ -392,3 +392,47 @@ def test_gap_property(b1, as1, t1, b2, as2, t2, dist, phi):
         assert g == pytest.approx(ref_distance(e1, X1, t1, e2, X2, t2), abs=1e-9)
     elif g < -1e-3:
         assert brute_overlap(e1, X1, t1, e2, X2, t2)
+
+
+def test_clear_of_decides_as_the_exact_gaps():
+    """The circle bounds of clear_of never change the verdict of the exact gaps (pair_gap over
+    every image): three partners of mixed shapes in a sliding frame, with and without the
+    particle's own images, bounds on both sides of the smallest gap and far from it."""
+    from bpf.core.frame import Frame
+    from bpf.particles.contact import clear_of, pair_gap
+
+    frame = Frame(1.0, 0.8, 1.0, 1.0)
+    rng = np.random.default_rng(7)
+    for k in range(24):
+        shapes = [Ellipse(b, b / rng.choice([1.0, 1.5, 4.0])) for b in rng.uniform(0.05, 0.3, 4)]
+        X, theta = rng.uniform((0, 0), (1.0, 0.8), (4, 2)), rng.uniform(0, np.pi, 4)
+        shift, own = rng.uniform(0, 1.0), k % 2 == 0
+        gaps = [pair_gap(frame, shift, shapes[0], X[0], theta[0], f, Y, t) for f, Y, t in zip(shapes[1:], X[1:], theta[1:])]
+        if own:
+            gaps.append(pair_gap(frame, shift, shapes[0], X[0], theta[0], shapes[0], X[0], theta[0], same=True))
+        g = min(gaps)
+        for bound in (g - 1e-9, g + 1e-9, g - 0.05, g + 0.05, -1.0, 1.0):
+            verdict = clear_of(frame, shift, shapes[0], X[0], theta[0], shapes[1:], X[1:], theta[1:], bound, own)
+            assert verdict == (g >= bound), (k, bound, g)
+    assert clear_of(frame, 0.0, shapes[0], X[0], theta[0], [], [], [], 0.0, own_images=False)
+
+
+def test_random_configuration_keeps_every_gap_and_is_reproducible():
+    """Ten a_s = 4 ellipses at φ = 31.4 % (the ten-particle demo's): every gap, images included,
+    at least the minimum asked for (exact gaps of near_contacts); the seed fixes the draw; a frame
+    too small for the particles is a named error."""
+    from bpf.core.frame import Frame
+    from bpf.particles.contact import near_contacts
+    from bpf.particles.placement import random_configuration
+
+    frame = Frame(1.0, 1.0, 1.0, 1.0)
+    shapes = [Ellipse(0.2, 0.05)] * 10
+    X, theta = random_configuration(frame, shapes, 20051127, 0.02)
+    _, (smallest, _, _) = near_contacts(frame, 0.0, shapes, X, theta, 0.1)
+    assert 0.02 <= smallest < 0.1
+    disks = [Ellipse(0.1, 0.1)] * 10
+    first, again = (random_configuration(frame, disks, 20051127, 0.02) for _ in range(2))
+    assert np.array_equal(first[0], again[0]) and np.array_equal(first[1], again[1])
+    assert not np.allclose(first[0], random_configuration(frame, disks, 1, 0.02)[0])
+    with pytest.raises(RuntimeError, match="could not place 10 particles"):
+        random_configuration(frame, [Ellipse(0.3, 0.3)] * 10, 1, 0.02, max_tries=2000)

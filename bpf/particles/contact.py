@@ -95,6 +95,40 @@ def pair_gap(frame: Frame, shift: float, e1: Ellipse, X1, th1: float, e2: Ellips
     return best
 
 
+def clear_of(frame: Frame, shift: float, e: Ellipse, x, th: float, shapes: list[Ellipse], X, theta,
+             bound: float, own_images: bool = True) -> bool:
+    """Whether particle (e, x, th) keeps a gap ≥ ``bound`` (:func:`pair_gap`) to every image of the
+    particles (shapes, X, theta) and, with ``own_images``, to its own images.
+
+    Each support function lies between the semi-axes (a ≤ h(n) ≤ b), so an image at centre
+    distance |d| has |d| − b₁ − b₂ ≤ gap ≤ |d| − a₁ − a₂: the inscribed circles reject, the
+    circumscribed ones accept, and the exact gaps of the images they leave open are computed in one
+    vectorised call (disks never need one).
+    """
+    partners = list(zip(shapes, np.asarray(X, dtype=float).reshape(-1, 2), theta))
+    if own_images:
+        partners.append((e, np.asarray(x, dtype=float), th))
+    if not partners:
+        return True
+    shifts = image_shifts(frame, shift)
+    d = np.array([c for _, c, _ in partners])[:, None, :] + shifts[None] - np.asarray(x, dtype=float)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    counted = np.ones(dist.shape, dtype=bool)
+    if own_images:
+        counted[-1, ~np.any(shifts != 0.0, axis=1)] = False  # the particle itself
+    minor = np.array([f.minor for f, _, _ in partners])[:, None]
+    major = np.array([f.major for f, _, _ in partners])[:, None]
+    if np.any(counted & (dist - e.minor - minor < bound)):
+        return False
+    j, k = np.nonzero(counted & (dist - e.major - major < bound))
+    if not j.size:
+        return True
+    Q2 = np.array([partners[m][0].shape_matrix(partners[m][2]) for m in j])
+    aspect = max([e.aspect_ratio] + [partners[m][0].aspect_ratio for m in set(j.tolist())])
+    gaps, _ = separations(np.repeat(e.shape_matrix(th)[None], len(j), axis=0), Q2, d[j, k], aspect)
+    return bool(np.all(gaps >= bound))
+
+
 @dataclass(frozen=True)
 class Repulsion:
     """Short-range repulsion: stiffness k (dimensionless) and range ρ (length)."""
