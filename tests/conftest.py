@@ -36,9 +36,14 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``serial_only`` are skipped when pytest itself runs under mpirun."""
-    if COMM.size > 1:
-        skip = pytest.mark.skip(reason="serial-only test")
-        for item in items:
-            if "serial_only" in item.keywords:
-                item.add_marker(skip)
+    """Under mpirun, skip the tests marked ``serial_only`` (they start mpirun themselves) and those
+    marked ``one_rank``, whose two-rank code paths cheaper tests run (the marker's reason names them)."""
+    if COMM.size == 1:
+        return
+    for item in items:
+        if "serial_only" in item.keywords:
+            item.add_marker(pytest.mark.skip(reason="serial-only test"))
+        elif (marker := item.get_closest_marker("one_rank")) is not None:
+            if not marker.kwargs.get("reason"):
+                raise pytest.UsageError(f"{item.nodeid}: one_rank needs a reason (which tests cover its two-rank paths)")
+            item.add_marker(pytest.mark.skip(reason=marker.kwargs["reason"]))

@@ -73,6 +73,8 @@ def test_full_run_ab2_second_order(tmp_path):
 STARTS = {"centre": (0.5, 0.5), "right edge": (0.97, 0.5), "top edge": (0.5, 0.97), "corner": (0.97, 0.97)}
 
 
+@pytest.mark.one_rank(reason="particles across every edge on two ranks: test_correction.py's "
+                       "test_default_scheme_is_invariant_under_translation_across_every_edge")
 def test_translation_invariance_over_one_frame_period(tmp_path):
     """The same ellipse started at the centre, across the right edge, across the sliding edge and
     across a corner: Θ(t), ω(t) and ⟨σ_xy⟩(t) agree to discretisation accuracy over t ∈ [0, L/γ̇H],

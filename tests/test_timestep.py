@@ -145,6 +145,8 @@ def smooth_case(dt: float, adaptive: bool, **time) -> dict:
     return c
 
 
+@pytest.mark.one_rank(reason="a one-rank accuracy study; the adaptive step on two ranks: "
+                       "test_adaptive_run_lands_on_t_end_and_records_its_steps, test_adaptive_restart_continues_exactly")
 def test_adaptive_steps_meet_their_tolerance_against_fixed_small_steps(shared):
     """Θ and the centre at t = 3 against fixed Δt = 0.0025: the adaptive run's error stays
     within its summed local tolerances (steps × tolerance) and falls with the tolerance. (Against

@@ -148,7 +148,10 @@ def test_energy_identity_and_symmetry_with_particles_across_the_edge(shared):
         assert bulk["n1_polymer"][0] == 0.0 and np.all(np.diff(bulk["n1_polymer"]) > 0)
 
 
-@pytest.mark.parametrize("devss, projected", [(0.0, False), (0.8, True)])
+@pytest.mark.parametrize("devss, projected", [
+    pytest.param(0.0, False, marks=pytest.mark.one_rank(reason="the coupled system on two ranks: the "
+                                                        "DEVSS-G parameter and the start-up tests")),
+    (0.8, True)])
 def test_manufactured_coupled_solution_converges(devss, projected):
     """A Lees–Edwards-periodic (u, p, c) at shift 0.413 with the sources that make it an exact
     steady solution of the coupled Giesekus system, reached by time stepping at a fixed shift:
@@ -244,6 +247,7 @@ def test_projected_gradient_is_second_order_and_continuous_across_the_frame_edge
     assert np.all(orders > 1.9), (errors, orders)
 
 
+@pytest.mark.one_rank(reason="log c on two ranks: the start-up, Giesekus steady shear and energy identity tests")
 def test_log_conformation_agrees_with_the_conformation(shared):
     """A disk at Wi = 0.5 from rest: evolving ψ = log c (explicit stretching and relaxation) and c
     itself (implicit) are two second-order schemes of one equation; their N1 differ by O(Δt²)
