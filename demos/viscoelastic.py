@@ -5,8 +5,9 @@ relaxation time λ = Wi/γ̇; Wi = 0 is the Newtonian fluid of η0. The frames a
 demos/single_particle.py (the disk r = 0.15 and the a_s = 4 ellipse at the centre of a 1 × 1
 frame, γ̇ = 1) and of demos/ten_particles.py (ten disks r = 0.1, φ = 31.4 %, the same random
 configuration, short-range repulsion). Every run starts from rest (c = I) and carries bpf's
-two-grid error bars (each mesh evolves its own conformation). The ten-disk frame runs to Wi = 1:
-at Wi = 2 evolving c diverges at t ≈ 7.2, and the log-conformation fails at t ≈ 6.6 (README).
+two-grid error bars (each mesh evolves its own conformation). The ten-disk frame at Wi = 2
+evolves log c with half the time step: at the demo's Δt = 0.025 evolving c diverges at t ≈ 7.2
+and the log-conformation fails at t ≈ 6.6; at Δt = 0.0125 evolving c fails at t ≈ 8.6 (README).
 
 Run:  docker/run python3 demos/viscoelastic.py [--quick] [--plot-only] [--reuse] [--nx 48]
 Writes out/viscoelastic[_quick]/<case>/, the figures fig_ve_single.png (ω, Θ, ⟨σ_xy⟩, N1 against t),
@@ -29,8 +30,9 @@ from bpf.particles.placement import random_configuration  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
 
 WEISSENBERG = (0.0, 0.5, 1.0, 2.0)
-#: the ten-disk frame at Wi = 2 fails in both representations at nx = 48, Δt = 0.025 (README)
-TEN_MAX_WI = 1.0
+#: the ten-disk frame at Wi = 2 evolves log c with half the demo's step: at Δt = 0.025 both
+#: representations fail, and at 0.0125 evolving c still fails at t = 8.56 (README)
+TEN_WI2 = {"divisor": 2, "log": True}
 RADIUS = 0.15
 SINGLE = {"disk": (RADIUS, RADIUS), "ellipse": (2 * RADIUS, RADIUS / 2)}  # a_s = 1, 4
 TEN_DISKS = (0.1, 0.1)
@@ -81,8 +83,9 @@ def main() -> None:
         for name, axes in SINGLE.items():
             parts = [{"center": [0.5, 0.5], "semi_axes": list(axes), "theta": 0.0}]
             cases[f"{name}_wi{wi:g}"] = case(wi, parts, nx, dt, t_single, int(round(t_single / dt)))
-        if wi <= TEN_MAX_WI:
-            cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt, t_ten, 20)
+        divisor, log = (TEN_WI2["divisor"], TEN_WI2["log"]) if wi == 2.0 else (1, False)
+        # checkpoints every 20 demo steps, whatever the step
+        cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt / divisor, t_ten, 20 * divisor, log=log)
     if not args.plot_only:
         run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
@@ -128,6 +131,10 @@ def main() -> None:
         for wi in WEISSENBERG:
             run = runs.get(f"{group}_wi{wi:g}")
             if run is None:
+                continue
+            stopped = root / f"{group}_wi{wi:g}" / "stopped.txt"
+            if stopped.exists():  # its series are in the figures, up to where it stopped
+                print(f"{group}_wi{wi:g} left out of the summary: {stopped.read_text().strip()}")
                 continue
             t, b = run.bulk["t"], run.bulk
             tau, gdot2 = run.frame.viscosity * run.frame.shear_rate, run.frame.shear_rate ** 2  # η0 γ̇ and γ̇²
