@@ -394,12 +394,21 @@ def test_gap_property(b1, as1, t1, b2, as2, t2, dist, phi):
         assert brute_overlap(e1, X1, t1, e2, X2, t2)
 
 
+def exact_gap(frame, shift, e1, X1, t1, e2, X2, t2, same=False) -> float:
+    """Smallest exact gap between particle 1 and every image of particle 2, one image at a time
+    (``same``: particle 1's own images, the identity excluded)."""
+    from bpf.particles.contact import image_shifts
+
+    return min(ellipse_separation(e1, X1, t1, e2, np.asarray(X2) + s, t2)[0]
+               for s in image_shifts(frame, shift) if not (same and not s.any()))
+
+
 def test_clear_of_decides_as_the_exact_gaps():
-    """The circle bounds of clear_of never change the verdict of the exact gaps (pair_gap over
-    every image): three partners of mixed shapes in a sliding frame, with and without the
+    """The circle bounds of clear_of never change the verdict of the exact gaps (every image, one
+    at a time): three partners of mixed shapes in a sliding frame, with and without the
     particle's own images, bounds on both sides of the smallest gap and far from it."""
     from bpf.core.frame import Frame
-    from bpf.particles.contact import clear_of, pair_gap
+    from bpf.particles.contact import clear_of
 
     frame = Frame(1.0, 0.8, 1.0, 1.0)
     rng = np.random.default_rng(7)
@@ -407,9 +416,9 @@ def test_clear_of_decides_as_the_exact_gaps():
         shapes = [Ellipse(b, b / rng.choice([1.0, 1.5, 4.0])) for b in rng.uniform(0.05, 0.3, 4)]
         X, theta = rng.uniform((0, 0), (1.0, 0.8), (4, 2)), rng.uniform(0, np.pi, 4)
         shift, own = rng.uniform(0, 1.0), k % 2 == 0
-        gaps = [pair_gap(frame, shift, shapes[0], X[0], theta[0], f, Y, t) for f, Y, t in zip(shapes[1:], X[1:], theta[1:])]
+        gaps = [exact_gap(frame, shift, shapes[0], X[0], theta[0], f, Y, t) for f, Y, t in zip(shapes[1:], X[1:], theta[1:])]
         if own:
-            gaps.append(pair_gap(frame, shift, shapes[0], X[0], theta[0], shapes[0], X[0], theta[0], same=True))
+            gaps.append(exact_gap(frame, shift, shapes[0], X[0], theta[0], shapes[0], X[0], theta[0], same=True))
         g = min(gaps)
         for bound in (g - 1e-9, g + 1e-9, g - 0.05, g + 0.05, -1.0, 1.0):
             verdict = clear_of(frame, shift, shapes[0], X[0], theta[0], shapes[1:], X[1:], theta[1:], bound, own)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bpf.core.frame import Frame
-from bpf.particles.shapes import Ellipse, ellipse_separation, separations
+from bpf.particles.shapes import Ellipse, separations
 
 
 @dataclass(frozen=True)
@@ -80,25 +80,10 @@ def near_contacts(frame: Frame, shift: float, shapes: list[Ellipse], X: np.ndarr
     return found, (float(gaps[m]), int(cand[m, 0]), int(cand[m, 1]))
 
 
-def pair_gap(frame: Frame, shift: float, e1: Ellipse, X1, th1: float, e2: Ellipse, X2, th2: float,
-             same: bool = False) -> float:
-    """Smallest gap between particle 1 and every periodic image of particle 2 (``same``: the
-    images of particle 1 itself, the identity excluded)."""
-    best = np.inf
-    for s in image_shifts(frame, shift):
-        if same and not s.any():
-            continue
-        X = np.asarray(X2, dtype=float) + s
-        if np.hypot(*(X - np.asarray(X1, dtype=float))) - e1.major - e2.major >= best:
-            continue
-        best = min(best, ellipse_separation(e1, X1, th1, e2, X, th2)[0])
-    return best
-
-
 def clear_of(frame: Frame, shift: float, e: Ellipse, x, th: float, shapes: list[Ellipse], X, theta,
              bound: float, own_images: bool = True) -> bool:
-    """Whether particle (e, x, th) keeps a gap ≥ ``bound`` (:func:`pair_gap`) to every image of the
-    particles (shapes, X, theta) and, with ``own_images``, to its own images.
+    """Whether particle (e, x, th) keeps a gap ≥ ``bound`` (bpf.particles.shapes.ellipse_separation)
+    to every image of the particles (shapes, X, theta) and, with ``own_images``, to its own images.
 
     Each support function lies between the semi-axes (a ≤ h(n) ≤ b), so an image at centre
     distance |d| has |d| − b₁ − b₂ ≤ gap ≤ |d| − a₁ − a₂: the inscribed circles reject, the
