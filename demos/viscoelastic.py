@@ -32,7 +32,7 @@ from bpf.particles.shapes import Ellipse  # noqa: E402
 WEISSENBERG = (0.0, 0.5, 1.0, 2.0)
 #: the ten-disk frame at Wi = 2 evolves log c with half the demo's step: at Δt = 0.025 both
 #: representations fail, and at 0.0125 evolving c still fails at t = 8.56 (README)
-TEN_WI2 = {"divisor": 2, "log": True}
+TEN_BY_WI = {2.0: (2, True)}  # Wi: (divisor of the demo's step, evolve log c)
 RADIUS = 0.15
 SINGLE = {"disk": (RADIUS, RADIUS), "ellipse": (2 * RADIUS, RADIUS / 2)}  # a_s = 1, 4
 TEN_DISKS = (0.1, 0.1)
@@ -83,7 +83,7 @@ def main() -> None:
         for name, axes in SINGLE.items():
             parts = [{"center": [0.5, 0.5], "semi_axes": list(axes), "theta": 0.0}]
             cases[f"{name}_wi{wi:g}"] = case(wi, parts, nx, dt, t_single, int(round(t_single / dt)))
-        divisor, log = (TEN_WI2["divisor"], TEN_WI2["log"]) if wi == 2.0 else (1, False)
+        divisor, log = TEN_BY_WI.get(wi, (1, False))
         # checkpoints every 20 demo steps, whatever the step
         cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt / divisor, t_ten, 20 * divisor, log=log)
     if not args.plot_only:
