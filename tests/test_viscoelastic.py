@@ -156,9 +156,10 @@ def test_manufactured_coupled_solution_converges(devss, projected):
     """A Lees–Edwards-periodic (u, p, c) at shift 0.413 with the sources that make it an exact
     steady solution of the coupled Giesekus system, reached by time stepping at a fixed shift:
     ‖u − u_h‖ = O(h³), ‖c − c_h‖ = O(h²) (DG Q1), ‖p − p_h‖ → O(h²) (the pressure carries the
-    error of τ_p). Measured on 6, 12, 24: orders 2.9, 1.87, 1.74; with DEVSS (η_a = η_p) and
-    DEVSS-G's projected gradient in the constitutive equation together (the DEVSS-G/DG pair)
-    2.90, 1.85, 1.69 (G alone: 2.97, 1.86, 1.69)."""
+    error of τ_p). Measured on 6, 12, 24: orders 2.9, 1.87, 1.74; with DEVSS (η_a = η_p, D_h
+    continuous in the frame) and DEVSS-G's projected gradient in the constitutive equation
+    together (the DEVSS-G/DG pair) 2.92, 1.85, 1.69 (G alone: 2.97, 1.86, 1.69; that DEVSS alone
+    2.93, 1.85, 1.69, with discontinuous D_h 2.78, 1.86, 1.69)."""
     fluid = Giesekus(0.6, 0.8, 0.1, 0.3)
     frame = Frame(1.5, 1.0, 0.8, fluid.viscosity(0.8))
     shift = 0.413
@@ -202,12 +203,15 @@ def test_disk_rotates_slower_in_oldroyd_b(shared):
     assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
 
 
-@pytest.mark.parametrize("solver", [{"devss_viscosity": 0.5}, {"projected_gradient": True}])
+@pytest.mark.parametrize("solver", [{"devss_viscosity": 0.5}, {"devss_viscosity": 0.5, "devss_projection": "discontinuous"},
+                                    {"projected_gradient": True}])
 def test_devss_is_consistent(shared, solver):
     """DEVSS (η_a = η_p) changes the answers by 2η_a (I − Π)D, and DEVSS-G's G in the constitutive
     equation by (Π − I)∇u there; both vanish as the mesh resolves ∇u: with a disk and an ellipse
-    across the sliding edge, their changes of ⟨σ_xy⟩ fall (measured DEVSS 7.2e-3, 1.8e-3, 5.3e-4
-    at nx = 8, 16, 32, O(h²); G 2.6e-2, 7.8e-3, 2.7e-3, 7.6e-4 to nx = 64, O(h^1.7))."""
+    across the sliding edge, their changes of ⟨σ_xy⟩ fall (measured: continuous D_h 4.7e-2,
+    1.4e-2, 5.7e-3 at nx = 8, 16, 32, orders 1.7, 1.3 — a likely cause, not isolated: D(u)
+    jumps across the rings, which a continuous D_h cannot follow; discontinuous D_h 8.1e-3, 2.1e-3, 6.8e-4, orders 1.9, 1.6;
+    G 2.6e-2, 7.8e-3, 2.7e-3, 7.6e-4 to nx = 64, O(h^1.7))."""
     changes = []
     for nx in (8, 16):
         ends = []
@@ -216,6 +220,28 @@ def test_devss_is_consistent(shared, solver):
             ends.append(run(c, shared / f"{nx}_{len(options)}")["sigma_xy"][-1])
         changes.append(abs(ends[1] - ends[0]))
     assert changes[1] < changes[0] / 2.5, changes
+
+
+def test_continuous_devss_projection_is_the_frame_periodic_projection():
+    """DEVSS's continuous D_h, solved with the velocity in the nest system (the continuity rows of
+    bpf.constraints.projection and their multipliers), is the L² projection of D(u) onto the
+    sliding bi-periodic bilinear tensors: with rings across the sliding edge, L ≠ H and a shift that
+    is no multiple of an element, it equals sym G of the same velocity, G = Π∇u computed the other
+    way (bpf.core.gradient: the map P eliminated, CG on PᵀMP), to round-off (measured 1.5e-14
+    relative). The discontinuous D_h does not (0.19 relative: it is another projection)."""
+    fluid = OldroydB(0.4, 0.7, 0.8)
+    frame = Frame(1.3, 0.9, 1.7, fluid.viscosity(1.7))
+    shift = 0.537
+    for continuous in (True, False):
+        pb = FrameProblem(COMM, frame, 13, 9, fluid=Newtonian(fluid.eta_s + 0.7), devss_viscosity=0.7,
+                          devss_continuous=continuous)
+        s = pb.solve(shift, _rings(frame, shift, pb.h))
+        D = fem.Function(pb.devss.S)
+        D.x.array[: len(s.devss)] = s.devss
+        D.x.scatter_forward()
+        G = ufl.sym(ProjectedGradient(s.u, frame, 13).project(shift))
+        error = l2_norm(as_tensor(D) - G, pb.mesh) / l2_norm(G, pb.mesh)
+        assert (error < 1e-12) if continuous else (error > 0.05), (continuous, error)
 
 
 @pytest.mark.parametrize("shift", [0.413, 0.0])
@@ -306,11 +332,14 @@ def test_two_grid_error_bars_carry_their_own_conformation(shared):
       "relaxation_time": None, "log": True}, "solver.log_conformation = true needs a viscoelastic [fluid]"),
     ({"model": "newtonian", "viscosity": 1.0, "solvent_viscosity": None, "polymer_viscosity": None,
       "relaxation_time": None, "projected": True}, "solver.projected_gradient = true needs a viscoelastic [fluid]"),
+    ({"devss": 0.5, "projection": "continous"}, "solver.devss_projection must be one of continuous, discontinuous, "
+                                                "got 'continous' (did you mean 'continuous'?)"),
 ])
 def test_bad_viscoelastic_tables_are_named(change, message):
     fluid = {k: v for k, v in dict(copy.deepcopy(OLDROYD_B), **change).items()
-             if v is not None and k not in ("devss", "log", "projected")}
+             if v is not None and k not in ("devss", "log", "projected", "projection")}
     solver = {"devss_viscosity": change["devss"]} if "devss" in change else {}
+    solver.update({"devss_projection": change["projection"]} if "projection" in change else {})
     solver.update({"log_conformation": change["log"]} if "log" in change else {})
     solver.update({"projected_gradient": change["projected"]} if "projected" in change else {})
     raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "mesh": {"nx": 4, "ny": 4},

@@ -18,6 +18,7 @@ from bpf.fluids import FLUID_SCHEMA, VISCOELASTIC_MODELS
 
 #: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
+DEVSS_PROJECTIONS = ("continuous", "discontinuous")  # solver.devss_projection (bpf.core.devss)
 
 
 class CaseError(ValueError):
@@ -61,6 +62,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "fluid_max_iterations": (int, 50, "fluid iterations per solve before the run stops with an error"),
         "devss_viscosity": (float, 0.0, "a viscoelastic [fluid]: DEVSS's added viscosity η_a (e.g. η_p; 0: off), "
                                         "for a small solvent viscosity (bpf/core/devss.py)"),
+        "devss_projection": (str, "continuous", "DEVSS's D_h: continuous in the sliding bi-periodic frame (DEVSS-G's, "
+                                                "bpf/constraints/projection.py) or discontinuous (a local projection)"),
         "log_conformation": (bool, False, "a viscoelastic [fluid]: evolve ψ = log c (Fattal & Kupferman), "
                                           "positive definite at any Weissenberg number, instead of c itself"),
         "projected_gradient": (bool, False, "a viscoelastic [fluid]: the constitutive equation sees G, the continuous "
@@ -321,6 +324,10 @@ def _solver(case: dict[str, Any], errors: list[str]) -> None:
     elif isinstance(eta_a, float) and eta_a > 0 and not viscoelastic:
         errors.append(f"solver.devss_viscosity = {eta_a:g} stabilises a viscoelastic fluid; the "
                       f"{case['fluid'].get('model')} fluid has no polymer stress (set it to 0)")
+    projection = case["solver"].get("devss_projection")
+    if isinstance(projection, str) and projection not in DEVSS_PROJECTIONS:
+        errors.append(f"solver.devss_projection must be one of {', '.join(DEVSS_PROJECTIONS)}, got {projection!r}"
+                      + _suggest(projection, DEVSS_PROJECTIONS))
     for key in ("log_conformation", "projected_gradient"):
         if case["solver"].get(key) is True and not viscoelastic:
             errors.append(f"solver.{key} = true needs a viscoelastic [fluid] (model = \"oldroyd_b\" or \"giesekus\")")

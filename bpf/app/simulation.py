@@ -241,7 +241,7 @@ class Simulation:
         # τ_p enters as a known stress; DEVSS adds η_a to the solvent's viscosity (bpf.core.devss)
         stokes_fluid = Newtonian(self.fluid.eta_s + eta_a) if viscoelastic else self.fluid
         opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=stokes_fluid, iteration=iteration,
-                    devss_viscosity=eta_a)
+                    devss_viscosity=eta_a, devss_continuous=s["devss_projection"] == "continuous")
         self.problem = FrameProblem(comm, self.frame, nx, ny, **opts)
         self.coarse = None
         if case["accuracy"]["two_grid"] and case["particle"]:  # (case.validate: nx, ny even)

@@ -3,16 +3,21 @@
 With a viscoelastic fluid (bpf.core.conformation) the velocity block carries only the solvent's
 viscosity η_s, which vanishes as β = η_s/η0 → 0. DEVSS (Guénette & Fortin 1995; the G variant
 of Liu, Bornside, Armstrong & Brown 1998 projects the whole gradient) adds η_a and takes it out
-again through D_h, the L² projection of D(u) onto discontinuous Q1 symmetric tensors, solved
-together with the velocity as one more field ("devss") of the nest system:
+again through D_h, the L² projection of D(u) onto bilinear symmetric tensors, solved together with
+the velocity as one more field ("devss") of the nest system:
 
     ∫ 2(η_s + η_a) D(u):D(v) − 2η_a ∫ D_h:D(v) − ∫ p ∇·v + …  = −∫ τ_p:D(v)
     2η_a ∫ D_h:E − 2η_a ∫ D(u):E = 0                     for every E.
 
 Eliminating D_h leaves 2η_s D plus 2η_a (I − Π) D, a consistent term that vanishes as the mesh
-resolves D. The blocks are symmetric (the field's rows are the transpose of its columns) and
-static. The frame average of D(u) − D_h is zero exactly (the projection keeps cell means), so
-the multipliers' bulk stress is unchanged; the stress power loses 2η_a ∫ D_h:D(u) dA.
+resolves D. By default D_h is continuous in the sliding bi-periodic frame, as in DEVSS-G (Liu,
+Bornside, Armstrong & Brown 1998; Hwang, Hulsen & Meijer 2004): continuous bilinear on the mesh,
+made continuous across Γ2/Γ4 and, under the current shift, across Γ3/Γ1 by the rows of
+bpf.constraints.projection (the only part that changes with the shift; the two blocks here are
+static). ``continuous = False`` takes discontinuous bilinear D_h instead (a local projection, no
+rows). The blocks are symmetric (the field's rows are the transpose of its columns). Either space
+holds the constant tensors, so the frame average of D(u) − D_h is zero exactly and the
+multipliers' bulk stress is unchanged; the stress power loses 2η_a ∫ D_h:D(u) dA.
 """
 
 from __future__ import annotations
@@ -25,21 +30,27 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix
 from petsc4py import PETSc
 
+from bpf.constraints.projection import ProjectionContinuity
 from bpf.core.blocks import space_layout
 from bpf.core.conformation import as_tensor
+from bpf.core.frame import Frame
 from bpf.fluids.base import strain_rate
 
 
 class DevssBlocks:
-    """The DEVSS field's space and its two blocks on one frame mesh, assembled once."""
+    """The DEVSS field's space and its two blocks on one frame mesh, assembled once; with a
+    continuous D_h, ``continuity`` is the constraint that makes it periodic in the frame."""
 
-    def __init__(self, V: fem.FunctionSpace, added_viscosity: float):
+    def __init__(self, V: fem.FunctionSpace, added_viscosity: float, frame: Frame, cell: tuple[float, float],
+                 continuous: bool = True):
         if not (np.isfinite(added_viscosity) and added_viscosity > 0):
             raise ValueError(f"solver.devss_viscosity must be positive to use DEVSS, got {added_viscosity!r}")
         mesh = V.mesh
         self.comm: MPI.Comm = mesh.comm
         self.eta_a = float(added_viscosity)
-        self.S = fem.functionspace(mesh, ("DG", 1, (3,)))  # D_h: (xx, xy, yy)
+        self.S = fem.functionspace(mesh, ("Lagrange" if continuous else "DG", 1, (3,)))  # D_h: (xx, xy, yy)
+        self.continuity = (ProjectionContinuity(self.S, frame, min(cell), 2 * self.eta_a * cell[0] * cell[1])
+                           if continuous else None)
         self.layout = space_layout(self.S)
         Dh, E = as_tensor(ufl.TrialFunction(self.S)), as_tensor(ufl.TestFunction(self.S))
         u = ufl.TrialFunction(V)

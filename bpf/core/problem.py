@@ -73,11 +73,12 @@ class FrameProblem:
         fluid: Fluid | None = None,
         iteration: FluidIteration | None = None,
         devss_viscosity: float = 0.0,
+        devss_continuous: bool = True,
     ):
         """``fluid``: the constitutive law (default: Newtonian with the frame's viscosity);
         ``iteration``: how a nonlinear law is iterated (bpf.core.nonlinear); ``devss_viscosity``:
         η_a > 0 adds the DEVSS field (bpf.core.devss), the velocity block's fluid then carrying
-        η_s + η_a."""
+        η_s + η_a; ``devss_continuous``: its D_h continuous in the frame (default) or discontinuous."""
         self.comm, self.frame = comm, frame
         self.fluid = fluid if fluid is not None else Newtonian(frame.viscosity)
         self.iteration = iteration or FluidIteration()
@@ -125,7 +126,8 @@ class FrameProblem:
         # the static blocks (and their transposes) as distributed AIJ, assembled once
         self.static_blocks: dict[tuple[str, str], PETSc.Mat] = {("u", "u"): self.A, ("u", "p"): self.Bt,
                                                                  ("p", "u"): self.B}
-        self.devss = DevssBlocks(V, devss_viscosity) if devss_viscosity > 0 else None
+        self.devss = (DevssBlocks(V, devss_viscosity, frame, self.cell, devss_continuous)
+                      if devss_viscosity > 0 else None)
         if self.devss is not None:
             for key, M in self.devss.blocks().items():
                 self.static_blocks[key] = M
@@ -133,6 +135,8 @@ class FrameProblem:
         self.constraints: list[Constraint] = []
         for c in (self.periodic, self.sliding, self.gauges, self.rigid):
             self.add_constraint(c)
+        if self.devss is not None and self.devss.continuity is not None:
+            self.add_constraint(self.devss.continuity)
 
     def add_constraint(self, constraint: Constraint) -> None:
         """Add a constraint (bpf.constraints.base) to the system; a static one's blocks are assembled
@@ -195,7 +199,7 @@ class FrameProblem:
         p.x.array[: self.layout_p[0]] = x["p"]
         p.x.scatter_forward()
         p_mean = self._zero_mean(p)
-        multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p", "devss")}
+        multipliers = {k: self._gather(x[k]) for k in x if k not in ("u", "p", "devss", "devss_frame")}
         offsets = rings.offsets if with_rings else None
         stress = bulk_stress(self.frame, multipliers["periodic"], multipliers["sliding"], mortar,
                              multipliers["gauge"], self.gauge_point, multipliers.get("ring"), offsets,
