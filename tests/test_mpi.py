@@ -86,7 +86,7 @@ def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
     for name in ("bulk.csv", "particles.csv"):
         a, b = _series(tmp_path / "s" / name), _series(tmp_path / "p" / name)
         assert a.shape == b.shape and len(a) > 3
-        assert np.allclose(a, b, rtol=1e-8, atol=1e-10), name
+        assert np.allclose(a, b, rtol=1e-8, atol=1e-10, equal_nan=True), name  # (NaN: c_min_eigenvalue, Newtonian)
 
 
 def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):

@@ -88,9 +88,10 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
         for column in a:
             # a restart re-analyses at other steps, so the solves differ by round-off (~1e-11 in
             # the stress entries, measured); quantities that vanish or pass near zero (v, N1,
-            # σ_yy of the wall-corrected ring, the energy residual, |Q_h − Q_2h|) agree in absolute terms
+            # σ_yy of the wall-corrected ring, the energy residual, |Q_h − Q_2h|) agree in absolute terms;
+            # a column that does not apply (c_min_eigenvalue of a Newtonian fluid) is NaN in both
             atol = 1e-10
-            assert np.allclose(a[column], b[column], rtol=1e-10, atol=atol), (name, column)
+            assert np.allclose(a[column], b[column], rtol=1e-10, atol=atol, equal_nan=True), (name, column)
     s_full = json.loads((tmp_path / "full" / "summary.json").read_text())
     s_cut = json.loads((out / "summary.json").read_text())
     assert s_cut["relative_viscosity"] == pytest.approx(s_full["relative_viscosity"], rel=1e-12)

@@ -16,7 +16,7 @@ from mpi4py import MPI
 from conftest import COMM, l2_norm
 from bpf.app.case import CaseError, validate
 from bpf.app.io import read_series
-from bpf.app.simulation import Simulation
+from bpf.app.simulation import Simulation, positive_definiteness
 from bpf.constraints.rigid import RingBlocks
 from bpf.core.conformation import Conformation, as_tensor
 from bpf.core.frame import Frame
@@ -75,10 +75,47 @@ def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, fr
         assert np.max(np.abs(bulk["sigma_xy"] - fluid.eta_s * gdot - bulk["sigma_xy_polymer"])) < 1e-11 * scale
         assert np.max(np.abs(bulk["n1"] - bulk["n1_polymer"])) < 1e-11 * scale
         assert np.max(np.abs(bulk["energy_residual"])) < 1e-10
+        if not solver.get("log_conformation"):  # c uniform with c_yy = 1 exactly: its smallest eigenvalue
+            # from the polymer columns, c = I + (λ/η_p)⟨τ_p⟩
+            cxy = fluid.lam / fluid.eta_p * bulk["sigma_xy_polymer"]
+            half = 0.5 * fluid.lam / fluid.eta_p * bulk["n1_polymer"]
+            assert np.max(np.abs(bulk["c_min_eigenvalue"] - (1 + half - np.hypot(half, cxy)))) < 1e-10
     e = np.array(errors)
     orders = np.log2(e[:-1] / e[1:])
     assert np.all(orders[-1] > 1.9), (e, orders)  # measured 1.92–2.00 (Δt³ terms still show)
     assert np.all(e[-1] < 1e-4), e
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_smallest_conformation_eigenvalue_over_the_frame(log):
+    """Conformation.min_eigenvalue (bulk.csv's c_min_eigenvalue) is the smallest eigenvalue of c
+    over every node of every rank: against numpy's eigvalsh of the gathered nodal tensors, for a
+    rough field that is not positive definite at some nodes; evolving log c it is that of e^ψ."""
+    frame = Frame(1.3, 0.9, 1.0, 1.0)
+    pb = FrameProblem(COMM, frame, 6, 4)
+    conf = Conformation(pb.V, frame, OldroydB(0.5, 0.5, 1.0), 6, 4, pb.evaluator, log=log)
+    n = conf.c.function_space.dofmap.index_map.size_local
+    rng = np.random.default_rng(7 + COMM.rank)
+    conf.c.x.array[:] = rng.normal(0.8, 0.6, conf.c.x.array.shape)
+    nodes = np.concatenate(COMM.allgather(conf.c.x.array[: 3 * n].reshape(-1, 3)))
+    tensors = np.stack([nodes[:, [0, 1]], nodes[:, [1, 2]]], axis=1)
+    low = np.linalg.eigvalsh(tensors)[:, 0]
+    expected = np.exp(low.min()) if log else low.min()
+    if not log:
+        assert low.min() < 0 < low.max()  # the check sees a field that is not positive definite
+    assert conf.min_eigenvalue() == pytest.approx(expected, rel=1e-13)
+
+
+def test_a_run_that_lost_positive_definiteness_says_when():
+    """summary.json's min_conformation_eigenvalue and the first time c_min_eigenvalue was ≤ 0."""
+    series = {"t": np.array([0.0, 0.5, 1.0, 1.5]), "c_min_eigenvalue": np.array([1.0, 0.3, -0.2, 0.1])}
+    assert positive_definiteness(series) == {"min_conformation_eigenvalue": -0.2,
+                                             "conformation_lost_positive_definiteness_at": 1.0}
+    series["c_min_eigenvalue"] = np.array([1.0, 0.3, 0.2, 0.1])
+    assert positive_definiteness(series)["conformation_lost_positive_definiteness_at"] is None
+    series["c_min_eigenvalue"][2] = np.nan  # a non-finite c is no longer positive definite either
+    assert positive_definiteness(series)["conformation_lost_positive_definiteness_at"] == 1.0
+    assert positive_definiteness({"t": series["t"], "c_min_eigenvalue": np.full(4, np.nan)}) == {}
 
 
 @pytest.mark.parametrize("log", [False, True])

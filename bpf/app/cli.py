@@ -93,6 +93,12 @@ def _run(args, comm: MPI.Comm) -> int:
         return fail(str(err))
     if comm.rank == 0 and (out / "stopped.txt").exists():
         (out / "stopped.txt").unlink()  # the run has now been completed
+    lost = summary.get("conformation_lost_positive_definiteness_at")
+    if comm.rank == 0 and lost is not None:
+        print(f"bpf: warning: the conformation lost positive definiteness at t = {lost:g} (smallest eigenvalue "
+              f"{summary['min_conformation_eigenvalue']:.3g}, bulk.csv's c_min_eigenvalue): the numbers from there "
+              "on are not those of the fluid model; set [solver] log_conformation = true, reduce time.dt or "
+              "refine the mesh", file=sys.stderr)
     if comm.rank == 0 and not args.quiet:
         lines = [f"bpf: {summary['steps'] + 1 - summary['restarted_at_step']} solves written to {out} "
                  f"({summary['wall_time_s']:.1f} s, {summary['dofs']} velocity/pressure unknowns)"]

@@ -30,7 +30,7 @@ from bpf.particles.timeint import Kinematics, StepLimits, next_step
 
 BULK_HEADER = ["step", "t", "shift", "sigma_xy", "n1", "sigma_xx", "sigma_yy", "sigma_yx",
                "dissipation", "energy_residual", "min_gap", "sigma_xy_error", "n1_error", "fluid_iterations",
-               "sigma_xy_polymer", "n1_polymer", "dt"]
+               "sigma_xy_polymer", "n1_polymer", "dt", "c_min_eigenvalue"]
 PARTICLE_HEADER = ["step", "t", "id", "x", "y", "theta", "u", "v", "omega", "crossings", "omega_error"]
 
 
@@ -163,6 +163,7 @@ class Step:
     omega_error: np.ndarray  # (N,)
     polymer: np.ndarray | None = None  # ⟨τ_p⟩ (2×2), a viscoelastic fluid's volume average
     coarse: Solution | None = None  # the coarse solve of this step, if one was made
+    c_min: float = float("nan")  # a viscoelastic fluid: the smallest eigenvalue of cᵏ (≤ 0: not positive definite)
 
     @property
     def shift(self) -> float:
@@ -210,7 +211,7 @@ class RunOutputs:
         tp = sol.polymer if sol.polymer is not None else np.zeros((2, 2))
         self.bulk.write([[k, t, sol.shift, st.sigma_xy, st.n1, st.tensor[0, 0], st.tensor[1, 1], st.sigma_yx,
                           diss, residual, gap, sol.sigma_xy_error, sol.n1_error, sol.fine.iterations,
-                          tp[0, 1], tp[0, 0] - tp[1, 1], dt]])
+                          tp[0, 1], tp[0, 0] - tp[1, 1], dt, sol.c_min]])
         if self.particles is not None:
             rig = sol.rigid
             self.particles.write([[k, t, i, state.X[i, 0], state.X[i, 1], state.theta[i], rig[i, 0], rig[i, 1],
@@ -316,7 +317,14 @@ class Simulation:
         """The step at time t: the fine solve and, with the two-grid error estimate, the coarse
         one (same particle state and contact loads), combined by bpf.particles.correction. With
         ``estimate=False`` the coarse solve is skipped and the last error bars are held (the run
-        loop does so between every ``accuracy.estimate_every``-th step)."""
+        loop does so between every ``accuracy.estimate_every``-th step). A viscoelastic step also
+        reports the smallest eigenvalue of the fine mesh's cᵏ."""
+        step = self._solve(t, estimate)
+        if self.conformation is not None:
+            step.c_min = self.conformation.min_eigenvalue()
+        return step
+
+    def _solve(self, t: float, estimate: bool) -> Step:
         loads = extra = None
         if len(self.particles) and self.repulsion is not None:
             p = self.particles
@@ -563,6 +571,7 @@ class Simulation:
                     "mean_fluid_iterations": float(mean("fluid_iterations")),
                 })
                 if self.conformation is not None:
+                    summary.update(positive_definiteness(series))
                     gdot = self.frame.shear_rate
                     summary.update({
                         "weissenberg": self.fluid.weissenberg(gdot),
@@ -573,6 +582,17 @@ class Simulation:
                     })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)
+
+
+def positive_definiteness(series: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """The smallest eigenvalue of c over a run's rows, and the first time it was ≤ 0 (None: c
+    stayed positive definite), from bulk.csv's ``c_min_eigenvalue``."""
+    low = series.get("c_min_eigenvalue")
+    if low is None or not np.any(np.isfinite(low)):
+        return {}
+    lost = np.flatnonzero(~(low > 0))
+    return {"min_conformation_eigenvalue": float(np.nanmin(low)),
+            "conformation_lost_positive_definiteness_at": float(series["t"][lost[0]]) if len(lost) else None}
 
 
 def _finite(x: float) -> float | None:

@@ -243,6 +243,17 @@ class Conformation:
         b.destroy()
         return out
 
+    def min_eigenvalue(self) -> float:
+        """The smallest eigenvalue of c over the field's nodes (all ranks): c of Oldroyd-B and
+        Giesekus is positive definite, so a value ≤ 0 means the discrete c has lost its physics
+        (evolving log c it is e^(smallest eigenvalue of ψ), positive by construction)."""
+        n = self.c.function_space.dofmap.index_map.size_local
+        xx, xy, yy = self.c.x.array[: 3 * n].reshape(-1, 3).T
+        low = 0.5 * (xx + yy) - np.hypot(0.5 * (xx - yy), xy)
+        local = float(np.min(low, initial=np.inf))
+        value = self.comm.allreduce(local, op=MPI.MIN)
+        return float(np.exp(value)) if self.log else value
+
     def mean_polymer_stress(self) -> np.ndarray:
         """⟨τ_p⟩ = (1/|Ω|) ∫_Ω τ_p dA over the whole frame (inside the rings c stays near I)."""
         m = [self.comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) / self.frame.area for f in self._mean]
