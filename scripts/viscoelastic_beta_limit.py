@@ -5,7 +5,9 @@ bpf's viscoelastic step solves Stokes with τ_p known and then advances c (bpf.c
 At β = 0.1 every run of scripts/viscoelastic_small_beta.py is stable; this measures, at β = 0.01,
 when ⟨σ_xy⟩ first leaves the physical range (|⟨σ_xy⟩| > 3 η0 γ̇; the stable runs stay below
 1.2), without DEVSS at Δt = 0.02, 0.01 and 0.005, with DEVSS (η_a = η_p, either D_h) at
-Δt = 0.02 and 0.005, and evolving log c (no DEVSS) at Δt = 0.02 and 0.005.
+Δt = 0.02 and 0.005, evolving log c (no DEVSS) at Δt = 0.02 and 0.005, and with lagged DEVSS
+(solver.devss_projection = "lagged": D_h of the last step's velocity) at Δt = 0.02, 0.01, 0.005,
+whose ⟨σ_xy⟩ and N1 at t = 2 the table also gives.
 
 Run:  docker/run python3 scripts/viscoelastic_beta_limit.py [--workers 2] [--reuse]
 Writes out/viscoelastic_beta_limit/<case>/ and results/viscoelastic_beta_limit.csv.
@@ -22,7 +24,8 @@ ETA_S, ETA_P, WI, NX, T_END = 0.01, 0.99, 1.0, 32, 2.0
 BOUND = 3.0  # |⟨σ_xy⟩| / (η0 γ̇) beyond which a run has left the physical range
 #: form → (DEVSS's D_h or None, log-conformation, time steps)
 PLAN = {"plain": (None, False, (0.02, 0.01, 0.005)), "devss": ("discontinuous", False, (0.02, 0.005)),
-        "devss_continuous": ("continuous", False, (0.02, 0.005)), "log": (None, True, (0.02, 0.005))}
+        "devss_continuous": ("continuous", False, (0.02, 0.005)), "log": (None, True, (0.02, 0.005)),
+        "devss_lagged": ("lagged", False, (0.02, 0.01, 0.005))}
 
 
 def beta_case(projection: str | None, log: bool, dt: float) -> dict:
@@ -51,6 +54,9 @@ def main() -> None:
                "devss_projection": projection or "", "log_conformation": log, "exit": codes.get(name)}
         if (args.root / name / "bulk.csv").exists():
             row["onset"] = onset(args.root / name)
+            bulk = read_series(args.root / name / "bulk.csv")
+            row.update(t_last=float(bulk["t"][-1]), sigma_xy_last=float(bulk["sigma_xy"][-1]),
+                       n1_last=float(bulk["n1"][-1]), c_min_eigenvalue=float(np.nanmin(bulk.get("c_min_eigenvalue", np.nan))))
         rows.append(row)
         print(row, flush=True)
     write_rows(args.out, rows)

@@ -55,14 +55,16 @@ def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("frame, solver", [((1.3, 0.9, 1.7), {}), ((0.7, 1.6, -0.6), {}),
                                            ((1.3, 0.9, 1.7), {"log_conformation": True}),
-                                           ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7, "projected_gradient": True})])
+                                           ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7, "projected_gradient": True}),
+                                           ((1.3, 0.9, 1.7), {"devss_viscosity": 0.7, "devss_projection": "lagged"})])
 def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame, solver):
     """Start-up of simple shear in the empty frame (any L, H, γ̇; the shift sweeps the sliding edge):
     σ_xy(t) = [η_s + η_p(1 − e^{−t/λ})]γ̇ and N1(t) = 2η_pλγ̇²[1 − (1 + t/λ)e^{−t/λ}]. The
     conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
     error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
     solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too),
-    with DEVSS and DEVSS-G's G together (D_h = D and G = ∇u for a uniform gradient)."""
+    with DEVSS and DEVSS-G's G together (D_h = D and G = ∇u for a uniform gradient), and with lagged
+    DEVSS (D_h of the last velocity is D for a steady uniform shear)."""
     fluid = fluid_from_parameters(OLDROYD_B)
     gdot = frame[2]
     errors = []
@@ -178,6 +180,7 @@ def test_energy_identity_and_symmetry_with_particles_across_the_edge(shared):
     ∫ τ_p:D (the `dissipation` column is this stress power; with DEVSS, + 2η_a ∫ (D − D_h):D), and
     ⟨σ_xy⟩ = ⟨σ_yx⟩; N1 > 0 grows."""
     for fluid, solver in ((OLDROYD_B, {}), (GIESEKUS, {}), (OLDROYD_B, {"devss_viscosity": 0.7}),
+                          (OLDROYD_B, {"devss_viscosity": 0.7, "devss_projection": "lagged"}),
                           (GIESEKUS, {"projected_gradient": True, "log_conformation": True})):
         bulk = run(case(fluid, PARTICLES, nx=12, dt=0.05, t_end=0.5, solver=solver), shared / f"{fluid['model']}{len(solver)}")
         assert np.max(np.abs(bulk["energy_residual"])) < 1e-9
@@ -257,6 +260,25 @@ def test_devss_is_consistent(shared, solver):
             ends.append(run(c, shared / f"{nx}_{len(options)}")["sigma_xy"][-1])
         changes.append(abs(ends[1] - ends[0]))
     assert changes[1] < changes[0] / 2.5, changes
+
+
+def test_lagged_devss_keeps_the_decoupled_scheme_stable_at_small_beta(shared):
+    """At β = 0.01 (η_s = 0.01, η_p = 0.99, Wi = 1) the decoupled scheme diverges with a centred
+    disk: c loses positive definiteness at t = 0.3 (nx = 16, Δt = 0.02; the same as at nx = 32,
+    scripts/viscoelastic_beta_limit.py). With lagged DEVSS (η_a = η_p, D_h of the last velocity)
+    the same run keeps c positive definite (smallest eigenvalue 0.43 over t ≤ 0.6, measured) and
+    ⟨σ_xy⟩ within the start-up's range."""
+    disk = [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}]
+    fluid = {"model": "oldroyd_b", "solvent_viscosity": 0.01, "polymer_viscosity": 0.99, "relaxation_time": 1.0}
+    lost = {}
+    for name, solver in (("plain", {}), ("lagged", {"devss_viscosity": 0.99, "devss_projection": "lagged"})):
+        sim = Simulation(case(fluid, disk, nx=16, dt=0.02, t_end=0.6, solver=solver), COMM)
+        summary = sim.run(shared / name, progress=False)
+        lost[name] = summary["conformation_lost_positive_definiteness_at"]
+        bulk = COMM.bcast(read_series(shared / name / "bulk.csv") if COMM.rank == 0 else None)
+    assert lost["plain"] is not None and lost["plain"] < 0.5, lost
+    assert lost["lagged"] is None, lost
+    assert np.all(np.abs(bulk["sigma_xy"]) < 1.0) and summary["min_conformation_eigenvalue"] > 0.3
 
 
 def test_continuous_devss_projection_is_the_frame_periodic_projection():
@@ -370,7 +392,7 @@ def test_two_grid_error_bars_carry_their_own_conformation(shared):
     ({"model": "newtonian", "viscosity": 1.0, "solvent_viscosity": None, "polymer_viscosity": None,
       "relaxation_time": None, "projected": True}, "solver.projected_gradient = true needs a viscoelastic [fluid]"),
     ({"devss": 0.5, "projection": "continous"}, "solver.devss_projection must be one of continuous, discontinuous, "
-                                                "got 'continous' (did you mean 'continuous'?)"),
+                                                "lagged, got 'continous' (did you mean 'continuous'?)"),
 ])
 def test_bad_viscoelastic_tables_are_named(change, message):
     fluid = {k: v for k, v in dict(copy.deepcopy(OLDROYD_B), **change).items()

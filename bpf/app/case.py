@@ -18,7 +18,7 @@ from bpf.fluids import FLUID_SCHEMA, VISCOELASTIC_MODELS
 
 #: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
-DEVSS_PROJECTIONS = ("continuous", "discontinuous")  # solver.devss_projection (bpf.core.devss)
+DEVSS_PROJECTIONS = ("continuous", "discontinuous", "lagged")  # solver.devss_projection (bpf.core.devss)
 
 
 class CaseError(ValueError):
@@ -63,7 +63,9 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "devss_viscosity": (float, 0.0, "a viscoelastic [fluid]: DEVSS's added viscosity η_a (e.g. η_p; 0: off), "
                                         "for a small solvent viscosity (bpf/core/devss.py)"),
         "devss_projection": (str, "continuous", "DEVSS's D_h: continuous in the sliding bi-periodic frame (DEVSS-G's, "
-                                                "bpf/constraints/projection.py) or discontinuous (a local projection)"),
+                                                "bpf/constraints/projection.py), discontinuous (a local projection), "
+                                                "both solved with u; or lagged: the last step's, a known stress (first "
+                                                "order in time; it stabilises small β)"),
         "log_conformation": (bool, False, "a viscoelastic [fluid]: evolve ψ = log c (Fattal & Kupferman), "
                                           "positive definite at any Weissenberg number, instead of c itself"),
         "projected_gradient": (bool, False, "a viscoelastic [fluid]: the constitutive equation sees G, the continuous "

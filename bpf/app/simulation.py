@@ -16,6 +16,7 @@ import numpy as np
 from bpf.app.case import ORDERINGS, dumps
 from bpf.fluids import Fluid, Newtonian, fluid_from_case
 from bpf.core.conformation import Conformation
+from bpf.core.devss import LaggedDevss
 from bpf.core.frame import Frame
 from bpf.core.nonlinear import FluidIteration
 from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
@@ -239,10 +240,12 @@ class Simulation:
         nx, ny = case["mesh"]["nx"], case["mesh"]["ny"]
         iteration = FluidIteration(s["fluid_iteration"], s["fluid_tolerance"], s["fluid_max_iterations"])
         eta_a = s["devss_viscosity"]  # (case.validate: 0 unless viscoelastic)
-        # τ_p enters as a known stress; DEVSS adds η_a to the solvent's viscosity (bpf.core.devss)
+        # τ_p enters as a known stress; DEVSS adds η_a to the solvent's viscosity (bpf.core.devss):
+        # D_h solved with u (a field of the nest), or the last step's as a known stress too (lagged)
+        lagged = eta_a > 0 and s["devss_projection"] == "lagged"
         stokes_fluid = Newtonian(self.fluid.eta_s + eta_a) if viscoelastic else self.fluid
         opts = dict(mumps=mumps, reuse_pattern=s["reuse_pattern"], fluid=stokes_fluid, iteration=iteration,
-                    devss_viscosity=eta_a, devss_continuous=s["devss_projection"] == "continuous")
+                    devss_viscosity=0.0 if lagged else eta_a, devss_continuous=s["devss_projection"] == "continuous")
         self.problem = FrameProblem(comm, self.frame, nx, ny, **opts)
         self.coarse = None
         if case["accuracy"]["two_grid"] and case["particle"]:  # (case.validate: nx, ny even)
@@ -257,6 +260,11 @@ class Simulation:
             if self.coarse is not None:
                 self.coarse_conformation = Conformation(self.coarse.V, self.frame, self.fluid, nx // 2, ny // 2,
                                                         self.coarse.evaluator, **form)
+        self.devss_lag = self.coarse_devss_lag = None
+        if lagged:
+            self.devss_lag = LaggedDevss(self.problem.V, eta_a, self.frame, nx)
+            if self.coarse is not None:
+                self.coarse_devss_lag = LaggedDevss(self.coarse.V, eta_a, self.frame, nx // 2)
         self.particles = Particles.from_case(case, self.problem.cell, self.coarse.cell if self.coarse else None)
         tc = case["time"]
         self.dt, self.t_end = tc["dt"], tc["t_end"]
@@ -302,16 +310,27 @@ class Simulation:
         return gap
 
     def _solve_on(self, problem: FrameProblem, mesh: RingMesh, t: float, loads, extra,
-                  stride: int = 1, conformation: Conformation | None = None) -> Solution:
+                  stride: int = 1, conformation: Conformation | None = None, lag: LaggedDevss | None = None) -> Solution:
         """One mesh's solve at time t (with the contact power). ``stride``: the mesh is
         solved every stride-th step (the coarse one every ``accuracy.estimate_every``), so its superset
-        pattern covers the configurations of those coming steps, not of the next few."""
+        pattern covers the configurations of those coming steps, not of the next few. ``lag``:
+        lagged DEVSS, whose D_h is that of the conformation's last velocity uᵏ⁻¹."""
         shift = self.frame.shift(t)
         rings = self.particles.rings(self.frame, shift, mesh=mesh) if len(self.particles) else None
         ahead, step = self.case["solver"]["lookahead"], stride * self.h
+
+        def solve(force):
+            return problem.solve(shift, rings, loads, extra,
+                                 lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh), force=force)
+
         force = conformation.stokes_rhs() if conformation is not None else None
-        return problem.solve(shift, rings, loads, extra,
-                             lookahead=lambda: self.particles.predicted(self.frame, t, step, ahead, mesh), force=force)
+        if lag is None:
+            return solve(force)
+        if conformation.u_prev is not None:
+            return solve(force + lag.rhs(conformation.u_prev, shift))
+        # the first step from rest has no last velocity: τ_p = 0 there, so a solve without D_h has
+        # the right velocity (a Newtonian one does not depend on the viscosity); its D_h makes the step
+        return solve(force + lag.rhs(solve(force).u.x.array, shift))
 
     def solve(self, t: float, estimate: bool = True) -> Step:
         """The step at time t: the fine solve and, with the two-grid error estimate, the coarse
@@ -330,9 +349,10 @@ class Simulation:
             p = self.particles
             loads, extra = self.repulsion.forces(self.frame, p.shapes, p.state.X, p.state.theta,
                                                  self.contacts(t)[0])
-        fine = self._solve_on(self.problem, self.particles.mesh, t, loads, extra, conformation=self.conformation)
+        fine = self._solve_on(self.problem, self.particles.mesh, t, loads, extra, conformation=self.conformation,
+                              lag=self.devss_lag)
         work = fine.contact_power
-        diss = self._stress_power(self.problem, self.conformation, fine)
+        diss = self._stress_power(self.problem, self.conformation, fine, self.devss_lag)
         polymer = self.conformation.mean_polymer_stress() if self.conformation is not None else None
         n = len(self.particles)
         if self.coarse is None or n == 0:
@@ -343,12 +363,13 @@ class Simulation:
         if not estimate and self.held_errors is not None and not every_step:
             return Step(fine, fine.stress, fine.rigid, diss, work, *self.held_errors, polymer)
         stride = 1 if every_step else self.case["accuracy"]["estimate_every"]
-        coarse = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride, self.coarse_conformation)
+        coarse = self._solve_on(self.coarse, self.particles.coarse, t, loads, extra, stride, self.coarse_conformation,
+                                self.coarse_devss_lag)
         stress, rigid = fine.stress, fine.rigid
         if self.case["accuracy"]["extrapolate"]:
             stress = BulkStress(extrapolate(fine.stress.tensor, coarse.stress.tensor))
             rigid = extrapolate(fine.rigid, coarse.rigid).reshape(-1, 3)
-            diss_c = self._stress_power(self.coarse, self.coarse_conformation, coarse)
+            diss_c = self._stress_power(self.coarse, self.coarse_conformation, coarse, self.coarse_devss_lag)
             diss, work = float(extrapolate(diss, diss_c)), float(extrapolate(work, coarse.contact_power))
             if polymer is not None:
                 polymer = extrapolate(polymer, self.coarse_conformation.mean_polymer_stress())
@@ -358,10 +379,11 @@ class Simulation:
         return Step(fine, stress, rigid, diss, work, *errors, polymer, coarse)
 
     @staticmethod
-    def _stress_power(problem: FrameProblem, conformation: Conformation | None, sol: Solution) -> float:
-        """∫ σ:D dA: the solvent's dissipation (less DEVSS's), plus the polymer's power ∫ τ_p:D for a
-        viscoelastic fluid."""
-        power = problem.stress_power(sol)
+    def _stress_power(problem: FrameProblem, conformation: Conformation | None, sol: Solution,
+                      lag: LaggedDevss | None = None) -> float:
+        """∫ σ:D dA: the solvent's dissipation (less DEVSS's, solved or lagged), plus the polymer's
+        power ∫ τ_p:D for a viscoelastic fluid."""
+        power = problem.stress_power(sol) - (lag.power(sol.u) if lag is not None else 0.0)
         return power + conformation.polymer_power(sol.u) if conformation is not None else power
 
     def advance_conformation(self, sol: Step, t: float) -> None:

@@ -27,13 +27,14 @@ from mpi4py import MPI
 import numpy as np
 import ufl
 from dolfinx import fem
-from dolfinx.fem.petsc import assemble_matrix
+from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
 from bpf.constraints.projection import ProjectionContinuity
 from bpf.core.blocks import space_layout
 from bpf.core.conformation import as_tensor
 from bpf.core.frame import Frame
+from bpf.core.gradient import ProjectedGradient
 from bpf.fluids.base import strain_rate
 
 
@@ -71,5 +72,47 @@ class DevssBlocks:
         """2η_a ∫ D_h:D(u) dA of a solve (``D``: the field's owned coefficients)."""
         self._D.x.array[: len(D)] = D
         self._D.x.scatter_forward()
+        self._u.x.array[:] = u.x.array
+        return self.comm.allreduce(fem.assemble_scalar(self._power), op=MPI.SUM)
+
+
+class LaggedDevss:
+    """DEVSS with D_h of the last step: the velocity block carries η_s + η_a, and the known stress
+    2η_a D_hᵏ⁻¹, D_hᵏ⁻¹ = sym Π∇uᵏ⁻¹ (DEVSS-G's continuous, sliding-periodic projection,
+    bpf.core.gradient), takes η_a out again on the right-hand side, like τ_p (``solver.devss_projection
+    = "lagged"``). Its consistency error 2η_a(D(uᵏ) − Π D(uᵏ⁻¹)) is O(h² + Δt): first order in time.
+    Unlike DEVSS solved with u, it damps the step-to-step change of the velocity, which is what
+    the decoupled scheme needs at small β (measured: scripts/viscoelastic_beta_limit.py)."""
+
+    def __init__(self, V: fem.FunctionSpace, added_viscosity: float, frame: Frame, nx: int):
+        if not (np.isfinite(added_viscosity) and added_viscosity > 0):
+            raise ValueError(f"solver.devss_viscosity must be positive to use DEVSS, got {added_viscosity!r}")
+        self.comm: MPI.Comm = V.mesh.comm
+        self.eta_a = float(added_viscosity)
+        self._w = fem.Function(V)
+        self._u = fem.Function(V)
+        self.projection = ProjectedGradient(self._w, frame, nx)
+        D_h = ufl.sym(self.projection.G)
+        two_eta = 2 * self.eta_a
+        self._rhs = fem.form(two_eta * ufl.inner(D_h, strain_rate(ufl.TestFunction(V))) * ufl.dx)
+        self._power = fem.form(two_eta * ufl.inner(D_h, strain_rate(self._u)) * ufl.dx)
+        self.ready = False  # whether D_h holds a velocity's projection
+
+    def rhs(self, velocity: np.ndarray, shift: float) -> np.ndarray:
+        """The owned entries of 2η_a ∫ D_h:D(v) dA for D_h = sym Π∇u of ``velocity`` (local array)."""
+        self._w.x.array[:] = velocity
+        self.projection.project(shift)
+        self.ready = True
+        b = assemble_vector(self._rhs)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        n = self._w.function_space.dofmap.index_map.size_local * self._w.function_space.dofmap.index_map_bs
+        out = b.array[:n].copy()
+        b.destroy()
+        return out
+
+    def power(self, u: fem.Function) -> float:
+        """2η_a ∫ D_h:D(u) dA with the D_h of the last ``rhs`` (0 before the first)."""
+        if not self.ready:
+            return 0.0
         self._u.x.array[:] = u.x.array
         return self.comm.allreduce(fem.assemble_scalar(self._power), op=MPI.SUM)
