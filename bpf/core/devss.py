@@ -99,7 +99,9 @@ class LaggedDevss:
         self.ready = False  # whether D_h holds a velocity's projection
 
     def rhs(self, velocity: np.ndarray, shift: float) -> np.ndarray:
-        """The owned entries of 2η_a ∫ D_h:D(v) dA for D_h = sym Π∇u of ``velocity`` (local array)."""
+        """The owned entries of 2η_a ∫ D_h:D(v) dA for D_h = sym Π∇u of ``velocity`` (local array),
+        projected with the frame's node map at ``shift``, the step's own (the last velocity's
+        gradient was periodic at the last shift: one more O(Δt) in the top row of nodes)."""
         self._w.x.array[:] = velocity
         self.projection.project(shift)
         self.ready = True
