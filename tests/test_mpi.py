@@ -118,7 +118,7 @@ def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
         assert a.shape == b.shape
         # as tests/test_runs.py: a restart re-analyses at other steps, so the solves differ by
         # round-off; what vanishes (N1, the energy residual) agrees in absolute terms
-        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-10)
+        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-10, equal_nan=True)  # (NaN: c_min_eigenvalue)
         assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5] - b[bad][:5], b[bad][:5])
 
 
