@@ -12,6 +12,7 @@ from mpi4py import MPI
 import numpy as np
 import scipy.sparse as sp
 from dolfinx import fem
+from dolfinx.fem.petsc import assemble_vector
 from petsc4py import PETSc
 
 
@@ -63,6 +64,16 @@ def space_layout(W: fem.FunctionSpace) -> tuple[int, int]:
     """(local, global) sizes of a dolfinx space's block (blocked dofs counted one by one)."""
     imap, bs = W.dofmap.index_map, W.dofmap.index_map_bs
     return imap.size_local * bs, imap.size_global * bs
+
+
+def assemble_owned(form: fem.Form) -> np.ndarray:
+    """The owned entries of the assembled vector of a linear ``form`` (contributions to ghost
+    entries added to their owners first)."""
+    b = assemble_vector(form)
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    out = b.array[: b.getLocalSize()].copy()
+    b.destroy()
+    return out
 
 
 def owned_nodes(V: fem.FunctionSpace) -> tuple[np.ndarray, np.ndarray]:

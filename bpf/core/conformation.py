@@ -44,7 +44,7 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
-from bpf.core.blocks import petsc_aij
+from bpf.core.blocks import assemble_owned, petsc_aij
 from bpf.core.frame import Frame
 from bpf.core.gradient import ProjectedGradient
 from bpf.core.pointeval import PointEvaluator
@@ -236,12 +236,7 @@ class Conformation:
 
     def stokes_rhs(self) -> np.ndarray:
         """The owned entries of −∫ τ_p(cᵏ):D(v) dA, the polymer stress in the momentum equation."""
-        b = assemble_vector(self._stokes_rhs)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        n = self.V.dofmap.index_map.size_local * self.V.dofmap.index_map_bs
-        out = b.array[:n].copy()
-        b.destroy()
-        return out
+        return assemble_owned(self._stokes_rhs)
 
     def min_eigenvalue(self) -> float:
         """The smallest eigenvalue of c over the field's nodes (all ranks): c of Oldroyd-B and

@@ -27,15 +27,22 @@ from mpi4py import MPI
 import numpy as np
 import ufl
 from dolfinx import fem
-from dolfinx.fem.petsc import assemble_matrix, assemble_vector
+from dolfinx.fem.petsc import assemble_matrix
 from petsc4py import PETSc
 
 from bpf.constraints.projection import ProjectionContinuity
-from bpf.core.blocks import space_layout
+from bpf.core.blocks import assemble_owned, space_layout
 from bpf.core.conformation import as_tensor
 from bpf.core.frame import Frame
 from bpf.core.gradient import ProjectedGradient
 from bpf.fluids.base import strain_rate
+
+
+def added_viscosity_of(value: float) -> float:
+    """DEVSS's η_a, which must be a positive number."""
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"solver.devss_viscosity must be positive to use DEVSS, got {value!r}")
+    return float(value)
 
 
 class DevssBlocks:
@@ -44,11 +51,9 @@ class DevssBlocks:
 
     def __init__(self, V: fem.FunctionSpace, added_viscosity: float, frame: Frame, cell: tuple[float, float],
                  continuous: bool = True):
-        if not (np.isfinite(added_viscosity) and added_viscosity > 0):
-            raise ValueError(f"solver.devss_viscosity must be positive to use DEVSS, got {added_viscosity!r}")
         mesh = V.mesh
         self.comm: MPI.Comm = mesh.comm
-        self.eta_a = float(added_viscosity)
+        self.eta_a = added_viscosity_of(added_viscosity)
         self.S = fem.functionspace(mesh, ("Lagrange" if continuous else "DG", 1, (3,)))  # D_h: (xx, xy, yy)
         self.continuity = (ProjectionContinuity(self.S, frame, min(cell), 2 * self.eta_a * cell[0] * cell[1])
                            if continuous else None)
@@ -85,10 +90,8 @@ class LaggedDevss:
     the decoupled scheme needs at small β (measured: scripts/viscoelastic_beta_limit.py)."""
 
     def __init__(self, V: fem.FunctionSpace, added_viscosity: float, frame: Frame, nx: int):
-        if not (np.isfinite(added_viscosity) and added_viscosity > 0):
-            raise ValueError(f"solver.devss_viscosity must be positive to use DEVSS, got {added_viscosity!r}")
         self.comm: MPI.Comm = V.mesh.comm
-        self.eta_a = float(added_viscosity)
+        self.eta_a = added_viscosity_of(added_viscosity)
         self._w = fem.Function(V)
         self._u = fem.Function(V)
         self.projection = ProjectedGradient(self._w, frame, nx)
@@ -105,12 +108,7 @@ class LaggedDevss:
         self._w.x.array[:] = velocity
         self.projection.project(shift)
         self.ready = True
-        b = assemble_vector(self._rhs)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        n = self._w.function_space.dofmap.index_map.size_local * self._w.function_space.dofmap.index_map_bs
-        out = b.array[:n].copy()
-        b.destroy()
-        return out
+        return assemble_owned(self._rhs)
 
     def power(self, u: fem.Function) -> float:
         """2η_a ∫ D_h:D(u) dA with the D_h of the last ``rhs`` (0 before the first)."""

@@ -24,7 +24,7 @@ from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 from petsc4py import PETSc
 
-from bpf.core.blocks import petsc_aij, space_layout, transpose, zero_diagonal
+from bpf.core.blocks import assemble_owned, petsc_aij, space_layout, transpose, zero_diagonal
 from bpf.constraints.base import Constraint, Instant, layout
 from bpf.fluids import Fluid, Newtonian
 from bpf.core.forms import StokesForms, stokes_forms
@@ -105,10 +105,7 @@ class FrameProblem:
             M.assemble()
         self.rhs_u = np.zeros(self.layout_u[0])
         if self.forms.L_u is not None:
-            b = assemble_vector(self.forms.L_u)
-            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-            self.rhs_u = b.array[: self.layout_u[0]].copy()
-            b.destroy()
+            self.rhs_u = assemble_owned(self.forms.L_u)
 
         self.evaluator = PointEvaluator(V)
         mass = assemble_vector(self.forms.q_mass)
@@ -304,10 +301,7 @@ class FrameProblem:
             self.A.assemble()
             step_rhs = dict(rhs)
             if newton:
-                b = assemble_vector(forms.newton_rhs)
-                b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-                step_rhs["u"] = rhs["u"] + b.array[:n]
-                b.destroy()
+                step_rhs["u"] = rhs["u"] + assemble_owned(forms.newton_rhs)
             one: dict[str, float] = {}
             x = self._linear_solve(fields, dynamic, step_rhs, one, lookahead)
             for key, value in one.items():  # times add up over the iterates; the factor's size does not
