@@ -36,9 +36,8 @@ def beta_case(projection: str | None, log: bool, dt: float) -> dict:
     return c
 
 
-def onset(folder) -> float:
-    """The first time |⟨σ_xy⟩| exceeds BOUND (nan: never, up to T_END)."""
-    bulk = read_series(folder / "bulk.csv")
+def onset(bulk: dict[str, np.ndarray]) -> float:
+    """The first time a run's |⟨σ_xy⟩| exceeds BOUND (nan: never, up to T_END)."""
     out = np.flatnonzero(np.abs(bulk["sigma_xy"]) > BOUND)
     return float(bulk["t"][out[0]]) if len(out) else float("nan")
 
@@ -53,9 +52,8 @@ def main() -> None:
         row = {"case": name, "eta_s": ETA_S, "eta_p": ETA_P, "wi": WI, "nx": NX, "dt": dt,
                "devss_projection": projection or "", "log_conformation": log, "exit": codes.get(name)}
         if (args.root / name / "bulk.csv").exists():
-            row["onset"] = onset(args.root / name)
             bulk = read_series(args.root / name / "bulk.csv")
-            row.update(t_last=float(bulk["t"][-1]), sigma_xy_last=float(bulk["sigma_xy"][-1]),
+            row.update(onset=onset(bulk), t_last=float(bulk["t"][-1]), sigma_xy_last=float(bulk["sigma_xy"][-1]),
                        n1_last=float(bulk["n1"][-1]), c_min_eigenvalue=float(np.nanmin(bulk.get("c_min_eigenvalue", np.nan))))
         rows.append(row)
         print(row, flush=True)
