@@ -243,6 +243,35 @@ def test_disk_rotates_slower_in_oldroyd_b(shared):
     assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
 
 
+def test_polymer_normal_stress_tends_to_the_second_order_fluid_limit(shared):
+    """As Wi → 0, ⟨τ_p⟩ = 2η_p⟨D⟩ + 2η_pλM(t − λ) + O(λ²), M = ⟨∇u·D + D·∇uᵀ⟩ of the velocity
+    alone (bpf/verification/second_order_fluid.py). The particles' share of the polymer N1,
+    P = N1_p/(2η_pλγ̇²) − 1, for the centred disk (r = 0.15, nx = 16, Wi = 0.02), averaged over a
+    period of the shift (Δ = 0.1 … 1):
+    - against M of the run's own velocity: the remainder is O(Wi²), measured 1.0e-6, 4.0e-6 and
+      1.7e-5 at Wi = 0.005, 0.01, 0.02 (scripts/viscoelastic_small_wi.py at nx = 16); bound Wi·P;
+    - against M of the body-fitted solution at the same shifts (bpf.verification.reference_lattice),
+      which knows neither the ring nor the conformation: 3.4 % at nx = 16 (the ring's error, 0.4 %
+      at nx = 24; the script's table for nx = 32–128).
+    Without the upper-convected terms N1_p = 0 (P = −1); without the disk's disturbance P = 0."""
+    from bpf.verification.second_order_fluid import particle_shares
+
+    wi, shifts = 0.02, np.round(np.arange(1, 11) * 0.1, 12)
+    fluid = dict(OLDROYD_B, solvent_viscosity=0.5, polymer_viscosity=0.5, relaxation_time=wi)
+    c = case(fluid, [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}], nx=16, dt=wi / 4, t_end=1.55 + 1.1 * wi)
+    shares = particle_shares(c, shifts, 0.55, shared / "second_order_fluid", COMM)
+    ref = None
+    if COMM.rank == 0:
+        from bpf.verification.reference_lattice import solve_lattice_reference
+        ref = [solve_lattice_reference(1, 1, 1, 1, d, [(0.15, 0.15, (0.5, 0.5), 0.0)], 0.02, 0.005)
+               ["convected_strain_rate"] for d in shifts]
+    M_ref = np.array(COMM.bcast(ref))
+    p_reference = float(np.mean(M_ref[:, 0, 0] - M_ref[:, 1, 1] - 1))
+    p_bpf, p_velocity = float(np.mean(shares["p_bpf"])), float(np.mean(shares["p_velocity"]))
+    assert abs(p_bpf - p_velocity) < wi * p_reference, (p_bpf, p_velocity)
+    assert p_bpf == pytest.approx(p_reference, rel=0.05)
+
+
 @pytest.mark.parametrize("solver", [{"devss_viscosity": 0.5}, {"devss_viscosity": 0.5, "devss_projection": "discontinuous"},
                                     {"projected_gradient": True}])
 def test_devss_is_consistent(shared, solver):

@@ -329,6 +329,19 @@ class TaylorHood:
             return float(fem.assemble_scalar(fem.form(2 * self._eta * ufl.inner(_eps(uh), _eps(uh)) * ufl.dx)))
         return float(fem.assemble_scalar(fem.form(ufl.inner(self._stress(uh), _eps(uh)) * self._dx)))
 
+    def convected_strain_rate(self, velocity):
+        """∫ (∇u·D + D·∇uᵀ) dA over the fluid (2×2): the frame average of it, times 2η_pλ, is the
+        polymer stress's first order in λ (bpf/verification/second_order_fluid.py)."""
+        import ufl
+        import dolfinx.fem as fem
+
+        uh = fem.Function(self.V)
+        uh.x.array[: len(velocity)] = velocity
+        uh.x.scatter_forward()
+        G = ufl.grad(uh)
+        M = G * _eps(uh) + _eps(uh) * G.T
+        return np.array([[float(fem.assemble_scalar(fem.form(M[i, j] * ufl.dx))) for j in range(2)] for i in range(2)])
+
     def area(self):
         """The discrete fluid area."""
         from petsc4py import PETSc

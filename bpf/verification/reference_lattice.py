@@ -480,6 +480,8 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
       sigma_xy_dissipation   dissipation / (shear_rate L H)  (= sigma_xy to solver precision)
       dissipation            int sigma:D dA = int 2 eta D(u):D(u) dA over the fluid
       force (N, 2), torque (N,)   residual force/torque per particle (checks, ~ rounding)
+      convected_strain_rate (2, 2)   (1/LH) int_fluid (grad u . D + D . grad u^T) dA: times 2 eta_p lambda,
+                             the polymer stress's O(lambda) term (bpf/verification/second_order_fluid.py)
       fluid_area, phi_mesh, ndofs, ndofs_reduced, ncells, residual (relative, reduced system),
       min_gap (smallest gap between bodies), num_images (ellipse images cut out),
       fluid_pieces (gmsh surfaces of the fluid in the frame), shift (the Delta used, in [0, L))
@@ -547,6 +549,7 @@ def solve_lattice_reference(L, H, shear_rate, viscosity, shift, particles, h_far
         "dissipation": float(diss),
         "force": force,
         "torque": torque,
+        "convected_strain_rate": th.convected_strain_rate(xs[:nV]) / (L * H),
         "fluid_area": float(area),
         "phi_mesh": float(1.0 - area / (L * H)),
         "ndofs": int(nV + nq),
