@@ -67,15 +67,18 @@ FLUIDS = {"carreau": CARREAU, "oldroyd_b": OLDROYD_B,
           "oldroyd_b_projected": OLDROYD_B + "[solver]\nprojected_gradient = true\n"}
 
 
-@pytest.mark.parametrize("fluid", ["newtonian", "carreau", "oldroyd_b", "oldroyd_b_projected"])
+@pytest.mark.parametrize("fluid", ["newtonian", "newtonian_ab3", "carreau", "oldroyd_b", "oldroyd_b_projected"])
 def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
     """Two particles (one straddling the sliding edge): bulk.csv and particles.csv agree (a
     Carreau fluid to its iteration tolerance, 1e-9 of the velocity scale; Oldroyd-B to that of
     its conformation solve, GMRES to 1e-13, also with DEVSS-G's projected gradient, whose
-    sliding-edge nodes interpolate across the ranks' partition)."""
+    sliding-edge nodes interpolate across the ranks' partition); AB3 with its Heun start too."""
     case = tmp_path / "case.toml"
     text = TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8").replace("shear_rate = 2.0", "shear_rate = 1.3")
-    if fluid != "newtonian":
+    if fluid == "newtonian_ab3":
+        assert "[time]\n" in text
+        text = text.replace("[time]\n", '[time]\nscheme = "ab3"\n')
+    elif fluid != "newtonian":
         text = text.replace("viscosity = 0.5\n", "") + FLUIDS[fluid]
     case.write_text(text + PARTICLES)
     serial = subprocess.run([sys.executable, "-m", "bpf", "run", str(case), "--out", str(tmp_path / "s"), "--quiet"],

@@ -13,7 +13,7 @@ from bpf.app.case import CaseError, validate
 from bpf.app.io import read_series
 from bpf.app.simulation import Simulation
 from bpf.particles.correction import window_mean
-from bpf.particles.timeint import Kinematics, StepLimits, ab2_local_error, next_step
+from bpf.particles.timeint import Kinematics, StepLimits, ab2_local_error, ab3_weights, next_step
 
 LIMITS = StepLimits(tolerance=1e-6, dt_min=1e-4, dt_max=0.5, max_rotation=0.05, gap_fraction=0.2)
 
@@ -230,3 +230,125 @@ def test_resuming_a_series_written_before_the_dt_column(tmp_path):
     assert list(rows) == ["step", "t", "sigma_xy", "dt"]
     np.testing.assert_array_equal(rows["sigma_xy"], [1.5, 1.6, 1.75])
     assert np.isnan(rows["dt"][0]) and rows["dt"][2] == 0.1
+
+
+# ---- third-order Adams–Bashforth ([time] scheme = "ab3") ----------------------------------------
+
+def test_ab3_weights_integrate_a_quadratic_velocity_exactly():
+    """The variable-step weights integrate any quadratic U(t) over the next step exactly, and equal
+    steps give Δt (23, −16, 5)/12."""
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        h, h1, h2 = rng.uniform(0.2, 1.5, 3)
+        a, b, c = rng.normal(size=3)
+        U = lambda t: a + b * t + c * t * t  # noqa: E731
+        exact = a * h + b * h**2 / 2 + c * h**3 / 3
+        w = ab3_weights(h, h1, h2)
+        assert w[0] * U(0.0) + w[1] * U(-h1) + w[2] * U(-h1 - h2) == pytest.approx(exact, rel=1e-13, abs=1e-14)
+    np.testing.assert_allclose(ab3_weights(0.1, 0.1, 0.1), np.array([23, -16, 5]) * 0.1 / 12, rtol=1e-14)
+
+
+def jeffery_errors(start: str) -> np.ndarray:
+    """|Θ(5) − Θ_Jeffery(5)| of AB3 on dΘ/dt = −ω_J(Θ) (a_s = 4) at Δt = 0.1, 0.05, 0.025, started by
+    the Heun step (``heun``) or by Euler (``euler``)."""
+    from bpf.particles.shapes import jeffery_omega, jeffery_theta
+
+    errors = []
+    for dt in (0.1, 0.05, 0.025):
+        k = Kinematics(np.zeros((1, 2)), np.array([0.3]))
+        steps = int(round(5 / dt))
+        if start == "heun":
+            w0 = jeffery_omega(k.theta, 4.0, 1.0)
+            w1 = jeffery_omega(k.theta - dt * w0, 4.0, 1.0)
+            k.heun_start(np.zeros((1, 2)), w0, np.zeros((1, 2)), w1, dt)
+            steps -= 1
+        for _ in range(steps):
+            k.advance(np.zeros((1, 2)), jeffery_omega(k.theta, 4.0, 1.0), dt, order=3)
+        errors.append(abs(k.theta[0] - jeffery_theta(5.0, 4.0, 1.0, theta0=0.3)))
+    return np.array(errors)
+
+
+def test_ab3_with_the_heun_start_is_third_order_on_the_jeffery_orbit():
+    """AB3 started by the Heun step: the error at t = 5 falls by 8 per halving of Δt. Started by
+    Euler instead, the start's O(Δt²) local error stays in the phase: the error falls by 4."""
+    heun, euler = jeffery_errors("heun"), jeffery_errors("euler")
+    ratios = heun[:-1] / heun[1:]
+    assert np.all((ratios > 7.0) & (ratios < 9.5)), (heun, ratios)
+    ratios = euler[:-1] / euler[1:]
+    assert np.all((ratios > 3.5) & (ratios < 4.6)), (euler, ratios)
+    assert heun[-1] < 0.1 * euler[-1]
+
+
+def test_heun_start_of_the_coupled_run_is_third_order_locally(shared):
+    """AB3's start in the coupled run (solve, solve again at the Euler-predicted state, trapezoid):
+    after one step of Δt = 0.1, 0.05 and 0.025, Θ of an a_s = 4 ellipse differs from a run with
+    steps of 0.1/64 by O(Δt³) or less (measured orders 3.4, 5.0), where the Euler start of AB2
+    differs by O(Δt²) (orders 2.15, 2.02).
+    Over the whole run the order is masked by the ring's lattice ripple (ω has kinks where a
+    collocation point crosses an element edge, a noise of order Δt² for any Adams–Bashforth
+    scheme); the periods a run reports are where AB3 pays (scripts/time_scheme.py)."""
+
+    def theta(dt: float, scheme: str, t_end: float, name: str) -> np.ndarray:
+        raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
+               "mesh": {"nx": 12, "ny": 12}, "time": {"dt": dt, "t_end": t_end, "scheme": scheme},
+               "particle": [{"center": [0.5, 0.5], "semi_axes": [0.3, 0.075], "theta": 0.4}],
+               "accuracy": {"two_grid": False}}
+        return run(validate(raw), shared / name)[2]["theta"]
+
+    fine = theta(0.1 / 64, "ab3", 0.1, "heun_fine")  # rows at t = k Δt/64
+    errors = {"ab3": [], "ab2": []}
+    for dt in (0.1, 0.05, 0.025):
+        exact = fine[int(round(dt / (0.1 / 64)))]
+        for scheme in errors:
+            errors[scheme].append(abs(theta(dt, scheme, dt, f"heun_{scheme}_{dt}")[-1] - exact))
+    heun, euler = np.log2(np.array(errors["ab3"][:-1]) / errors["ab3"][1:]), np.log2(np.array(errors["ab2"][:-1]) / errors["ab2"][1:])
+    assert np.all(heun > 2.6), (errors, heun)  # local order 3
+    assert np.all((euler > 1.6) & (euler < 2.4)), (errors, euler)  # local order 2
+    assert errors["ab3"][-1] < 0.2 * errors["ab2"][-1], errors
+
+
+@pytest.mark.parametrize("stop_at", [1, 2, 5])
+def test_ab3_restart_continues_exactly(shared, stop_at):
+    """A run stopped after its checkpoint of step k — after the Heun start (1), after the AB2 step
+    (2), inside AB3 (5) — and restarted reproduces the uninterrupted series: the checkpoint holds
+    both previous velocities. Two particles, one across the sliding edge."""
+    c = ellipse_case(0.05, 0.5, False, scheme="ab3")
+    c["output"]["checkpoint_every"] = 1
+    _, full, full_p = run(c, shared / f"ab3_full_{stop_at}")
+
+    class Crash(Exception):
+        pass
+
+    cut = Simulation(c, COMM)
+    solve = cut.solve
+    calls = []
+
+    def crash_at(t, estimate=True):
+        calls.append(t)
+        if len(calls) == stop_at + 2:  # the Heun start's extra solve is the second call
+            raise Crash
+        return solve(t, estimate)
+
+    cut.solve = crash_at
+    with pytest.raises(Crash):
+        cut.run(shared / f"ab3_cut_{stop_at}", progress=False)
+    Simulation(c, COMM).run(shared / f"ab3_cut_{stop_at}", progress=False, restart=True)
+    again, again_p = COMM.bcast((read_series(shared / f"ab3_cut_{stop_at}" / "bulk.csv"),
+                                 read_series(shared / f"ab3_cut_{stop_at}" / "particles.csv")) if COMM.rank == 0 else None)
+    assert len(again["t"]) == len(full["t"])
+    for name in ("sigma_xy", "n1"):
+        np.testing.assert_allclose(again[name], full[name], rtol=1e-9, atol=1e-12)
+    for name in ("theta", "x", "y", "omega"):
+        np.testing.assert_allclose(again_p[name], full_p[name], rtol=1e-9, atol=1e-12)
+
+
+def test_bad_time_schemes_are_named():
+    with pytest.raises(CaseError, match="time.scheme must be one of ab2, ab3, got 'ab4'"):
+        ellipse_case(0.05, 1.0, False, scheme="ab4")
+    with pytest.raises(CaseError, match="time.scheme = 'ab3' takes fixed steps"):
+        ellipse_case(0.05, 1.0, True, scheme="ab3")
+    raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0},
+           "fluid": {"model": "oldroyd_b", "solvent_viscosity": 0.5, "polymer_viscosity": 0.5, "relaxation_time": 1.0},
+           "mesh": {"nx": 4, "ny": 4}, "time": {"dt": 0.1, "t_end": 1.0, "scheme": "ab3"}}
+    with pytest.raises(CaseError, match="time.scheme = 'ab3' is not available for a viscoelastic"):
+        validate(raw)

@@ -19,6 +19,7 @@ from bpf.fluids import FLUID_SCHEMA, VISCOELASTIC_MODELS
 #: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
 DEVSS_PROJECTIONS = ("continuous", "discontinuous", "lagged")  # solver.devss_projection (bpf.core.devss)
+TIME_SCHEMES = ("ab2", "ab3")  # time.scheme (bpf.particles.timeint)
 
 
 class CaseError(ValueError):
@@ -42,6 +43,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "time": {
         "dt": (float, REQUIRED, "time step (with adaptive = true: the first step)"),
         "t_end": (float, REQUIRED, "final time; K = round(t_end/dt) steps, rows k = 0..K (adaptive: the last row at t_end)"),
+        "scheme": (str, "ab2", "particle motion: ab2 (eqs. 11, 12, the paper's) or ab3 (third order, fixed "
+                               "steps, one extra solve at the start; not for viscoelastic fluids)"),
         "adaptive": (bool, False, "choose each step from AB2's local error and the rotation and gap limits "
                                   "(bpf.particles.timeint.next_step); the steps are bulk.csv's dt column"),
         "tolerance": (float, 1e-5, "adaptive: AB2 local error per step (radians of Θ; minor semi-axes of a centre)"),
@@ -312,6 +315,15 @@ def _time_step(case: dict[str, Any], errors: list[str]) -> None:
     g = tc.get("gap_fraction")
     if isinstance(g, float) and not 0 < g < 1:
         errors.append(f"time.gap_fraction must lie in (0, 1), got {g!r}")
+    scheme = tc.get("scheme")
+    if isinstance(scheme, str) and scheme not in TIME_SCHEMES:
+        errors.append(f"time.scheme must be one of {', '.join(TIME_SCHEMES)}, got {scheme!r}" + _suggest(scheme, TIME_SCHEMES))
+    elif scheme == "ab3" and tc.get("adaptive") is True:
+        errors.append("time.scheme = 'ab3' takes fixed steps; the adaptive step controls AB2's error "
+                      "(set time.adaptive = false or time.scheme = 'ab2')")
+    elif scheme == "ab3" and case["fluid"].get("model") in VISCOELASTIC_MODELS:
+        errors.append("time.scheme = 'ab3' is not available for a viscoelastic [fluid]: the decoupled scheme "
+                      "(bpf.core.conformation) is second order with AB2; set time.scheme = 'ab2'")
     if tc.get("adaptive") is True and case["fluid"].get("model") in VISCOELASTIC_MODELS:
         errors.append("time.adaptive = true is not available for a viscoelastic [fluid]: the conformation's "
                       "BDF2 (bpf.core.conformation) takes a fixed step; set time.adaptive = false")

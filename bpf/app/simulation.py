@@ -271,6 +271,7 @@ class Simulation:
         # a fixed step: K steps, t_k = k Δt; an adaptive one (bpf.particles.timeint.next_step):
         # Δt is the first step and the count is known at the end
         self.steps = int(round(self.t_end / self.dt))
+        self.order = 3 if tc["scheme"] == "ab3" else 2  # Adams–Bashforth order of the particle motion
         self.limits = (StepLimits(tc["tolerance"], tc["dt_min"], tc["dt_max"], tc["max_rotation"], tc["gap_fraction"])
                        if tc["adaptive"] else None)
         self.gap_prev: float | None = None  # the last row's smallest gap (the gap limit's closing rate)
@@ -377,6 +378,21 @@ class Simulation:
                              self.problem.h, [e.minor for e in self.particles.shapes])
         self.held_errors = errors
         return Step(fine, stress, rigid, diss, work, *errors, polymer, coarse)
+
+    def heun_start(self, sol: Step, t: float, dt: float) -> None:
+        """AB3's first step (bpf.particles.timeint): solve once more at the Euler-predicted state
+        at t + Δt (no row is written, the error bars are held) and take the trapezoidal step."""
+        state, frame = self.particles.state, self.frame
+        X0, theta0 = state.X, state.theta
+        U0, omega0 = sol.rigid[:, :2], sol.rigid[:, 2]
+        state.X, n = frame.wrap(X0 + dt * U0, frame.shift(t + dt))
+        state.theta = theta0 - dt * omega0
+        try:
+            predicted = self.solve(t + dt, estimate=False)
+        finally:
+            state.X, state.theta = X0, theta0
+        U1 = predicted.rigid[:, :2] + n[:, None] * frame.jump[None, :]  # back to the image of X0
+        state.heun_start(U0, omega0, U1, predicted.rigid[:, 2], dt)
 
     @staticmethod
     def _stress_power(problem: FrameProblem, conformation: Conformation | None, sol: Solution,
@@ -497,7 +513,10 @@ class Simulation:
                     t_next = (k + 1) * self.dt if self.limits is None else (
                         self.t_end if t + h >= self.t_end * (1 - 1e-12) else t + h)
                     if len(self.particles):
-                        state.advance(sol.rigid[:, :2], sol.rigid[:, 2], h)
+                        if self.order == 3 and state.U_prev is None:
+                            self.heun_start(sol, t, h)
+                        else:
+                            state.advance(sol.rigid[:, :2], sol.rigid[:, 2], h, order=self.order)
                         state.wrap(frame, frame.shift(t_next))
                     k, t, where = k + 1, t_next, f"after step {k}"
                     if stop.requested(comm):

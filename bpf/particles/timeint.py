@@ -13,6 +13,14 @@ r = Δt_k/Δt_{k−1} the weights are 1 + r/2 and −r/2 (3/2 and −1/2 at r = 
 that of the linear interpolant, U''/2 ∫ s (s + Δt_{k−1}) ds = U'' Δt_k² (2Δt_k + 3Δt_{k−1})/12
 (5/12 U'' Δt³ at equal steps), and U'' comes from the last three solved velocities: the step is
 chosen before it is taken, so no step is ever rejected (each costs a factorisation).
+
+``[time] scheme = "ab3"`` takes third-order Adams–Bashforth instead (fixed steps),
+
+    X^{k+1} = X^k + Δt (23/12 U^k − 16/12 U^{k−1} + 5/12 U^{k−2}),
+
+started by one trapezoidal (Heun) step, whose velocity at the Euler-predicted state costs one
+extra solve, and one AB2 step: both have local errors O(Δt³), so the scheme is globally third
+order (an Euler start would leave an O(Δt²) phase error).
 """
 
 from __future__ import annotations
@@ -64,16 +72,33 @@ class Kinematics:
                    np.array(a["U_prev2"]) if has2 else None, np.array(a["omega_prev2"]) if has2 else None,
                    float(a["dt_prev2"]) if "dt_prev2" in a else 0.0)
 
-    def advance(self, U: np.ndarray, omega: np.ndarray, dt: float) -> None:
-        """One AB2 step of size ``dt`` (Euler if no history; variable-step weights after a change
-        of step) with the velocities solved at the current state."""
+    def advance(self, U: np.ndarray, omega: np.ndarray, dt: float, order: int = 2) -> None:
+        """One Adams–Bashforth step of size ``dt`` with the velocities solved at the current state:
+        AB2 (eqs. 11, 12; Euler if no history; variable-step weights after a change of step), or
+        with ``order=3`` AB3 once two past velocities are stored (AB2 before that)."""
         if self.U_prev is None:
             dX, dtheta = dt * U, -dt * omega
+        elif order == 3 and self.U_prev2 is not None:
+            w0, w1, w2 = ab3_weights(dt, self.dt_prev, self.dt_prev2)
+            dX = w0 * U + w1 * self.U_prev + w2 * self.U_prev2
+            dtheta = -(w0 * omega + w1 * self.omega_prev + w2 * self.omega_prev2)
         else:
             r = dt / self.dt_prev
             a, b = 1.0 + 0.5 * r, 0.5 * r  # 3/2 and 1/2 exactly at r = 1
             dX = dt * (a * U - b * self.U_prev)
             dtheta = -dt * (a * omega - b * self.omega_prev)
+        self._step(dX, dtheta, U, omega, dt)
+
+    def heun_start(self, U0: np.ndarray, omega0: np.ndarray, U1: np.ndarray, omega1: np.ndarray,
+                   dt: float) -> None:
+        """The first step of AB3 from rest: the trapezoidal rule with (U1, ω1) solved at the
+        Euler-predicted state, so that the start's local error is O(Δt³) like AB3's own. U1 must
+        refer to the same image of each particle as U0 (undo the wrap of the predicted centre)."""
+        if self.U_prev is not None:
+            raise RuntimeError("heun_start is the first step; this state already has a history")
+        self._step(0.5 * dt * (U0 + U1), -0.5 * dt * (omega0 + omega1), U0, omega0, dt)
+
+    def _step(self, dX: np.ndarray, dtheta: np.ndarray, U: np.ndarray, omega: np.ndarray, dt: float) -> None:
         self.X = self.X + dX
         self.theta = self.theta + dtheta
         self.U_prev2, self.omega_prev2, self.dt_prev2 = self.U_prev, self.omega_prev, self.dt_prev
@@ -101,6 +126,18 @@ class Kinematics:
         if self.U_prev2 is not None:
             self.U_prev2 = self.U_prev2 - n[:, None] * frame.jump[None, :]
         return n
+
+
+def ab3_weights(dt: float, dt_prev: float, dt_prev2: float) -> tuple[float, float, float]:
+    """Weights (w0, w1, w2) of AB3, X^{k+1} − X^k = w0 U^k + w1 U^{k−1} + w2 U^{k−2}: the integral
+    over [t_k, t_k + Δt] of the quadratic through the last three velocities, at steps Δt after
+    Δt_prev and Δt_prev2 (Δt·(23, −16, 5)/12 at equal steps)."""
+    h, h1, h2 = dt, dt_prev, dt_prev2
+    i2, i1 = h**3 / 3.0, h**2 / 2.0  # ∫ s² ds, ∫ s ds over [0, h]
+    w0 = (i2 + (2.0 * h1 + h2) * i1 + h1 * (h1 + h2) * h) / (h1 * (h1 + h2))
+    w1 = -(i2 + (h1 + h2) * i1) / (h1 * h2)
+    w2 = (i2 + h1 * i1) / ((h1 + h2) * h2)
+    return w0, w1, w2
 
 
 def ab2_local_error(rate: float, dt: float, dt_prev: float) -> float:
