@@ -396,6 +396,63 @@ def test_restart_continues_the_conformation_exactly(shared):
             assert np.allclose(a[column], b[column], rtol=1e-10, atol=1e-10, equal_nan=True), (name, column)
 
 
+def test_inside_particles_sees_the_lees_edwards_images():
+    """Points inside an ellipse straddling the sliding edge and the corner: its pieces below Γ1 are
+    the image shifted by (−Δ, −H), those across Γ2 by (−L, 0); a margin shrinks the semi-axes."""
+    from bpf.particles.shapes import inside_particles
+
+    frame = Frame(1.3, 0.9, 1.0, 1.0)
+    shift, X, theta, shape = 0.37, np.array([[1.25, 0.85]]), np.array([0.4]), Ellipse(0.2, 0.08)
+    rng = np.random.default_rng(5)
+    pts = rng.uniform([0, 0], [1.3, 0.9], (4000, 2))
+    got = inside_particles(pts, frame, shift, X, [shape], theta)
+    s, c = np.sin(0.4), np.cos(0.4)
+    expect = np.zeros(len(pts), dtype=bool)
+    for a in (-1, 0, 1):  # every image that can reach the frame, written out
+        for b in (-1, 0, 1):
+            d = pts - (X[0] + [a * 1.3 + b * shift, b * 0.9])
+            expect |= ((d[:, 0] * c - d[:, 1] * s) / 0.08) ** 2 + ((d[:, 0] * s + d[:, 1] * c) / 0.2) ** 2 < 1
+    assert np.array_equal(got, expect) and 20 < got.sum() < 400
+    below = pts[:, 1] < 0.2  # the piece that re-enters through Γ1
+    assert got[below].any() and got[~below].any()
+    shrunk = inside_particles(pts, frame, shift, X, [shape], theta, margin=0.03)
+    assert np.all(got[shrunk]) and shrunk.sum() < got.sum()
+
+
+def test_reset_interior_keeps_the_rings_free_of_polymer(shared):
+    """``solver.reset_interior``: after every step the cells inside a particle (less one element)
+    hold c = I exactly, also for a particle across the sliding edge, and a restart continues the
+    run exactly."""
+    c = case(OLDROYD_B, PARTICLES, nx=32, dt=0.05, t_end=0.4, solver={"reset_interior": True},
+             output={"checkpoint_every": 1})
+    sim = Simulation(c, COMM)
+    conf = sim.conformation
+    W = conf.W
+    dofs = W.dofmap.list[:W.mesh.topology.index_map(2).size_local]
+    xy = W.tabulate_dof_coordinates()[:, :2]
+    masks = []
+    reset = conf.reset_inside
+
+    def spy(inside):  # the cells each reset found inside, at the state it saw
+        masks.append(inside(xy[dofs.ravel()]).reshape(dofs.shape).all(axis=1))
+        return reset(inside)
+
+    conf.reset_inside = spy
+    run_sim(sim, shared / "reset")
+    assert len(masks) == 8  # one reset per step
+    inside = masks[-1]
+    values = conf.c.x.array.reshape(-1, 3)[dofs[inside].ravel()]
+    assert COMM.allreduce(int(inside.sum())) > 20
+    assert np.array_equal(values, np.tile([1.0, 0.0, 1.0], (len(values), 1)))
+    outside = conf.c.x.array.reshape(-1, 3)[dofs[~inside].ravel()]
+    assert np.max(np.abs(outside - [1.0, 0.0, 1.0])) > 0.05  # the fluid's polymer is stretched
+    Simulation(dict(c, time=dict(c["time"], t_end=0.2)), COMM).run(shared / "reset_cut", progress=False)
+    Simulation(c, COMM).run(shared / "reset_cut", progress=False, restart=True)
+    a, b = (COMM.bcast(read_series(shared / d / "bulk.csv") if COMM.rank == 0 else None) for d in ("reset", "reset_cut"))
+    for column in a:
+        assert np.allclose(a[column], b[column], rtol=1e-10, atol=1e-10, equal_nan=True), column
+
+
 def test_two_grid_error_bars_carry_their_own_conformation(shared):
     """With the two-grid estimate each mesh evolves its own c: the coarse mesh is solved every step
     and the error bars are finite and below the quantities."""

@@ -60,6 +60,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
         "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),
         "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),
+        "reset_interior": (bool, False, "viscoelastic: set c = I each step on the cells lying inside a particle (less "
+                                        "one element), where the fictitious fluid holds no polymer"),
         "fluid_iteration": (str, "newton", "iteration of a nonlinear [fluid] law: newton or picard (bpf.core.nonlinear)"),
         "fluid_tolerance": (float, 1e-9, "the fluid iteration stops when max|Δu| <= this × max(|γ̇|H, max|u|)"),
         "fluid_max_iterations": (int, 50, "fluid iterations per solve before the run stops with an error"),

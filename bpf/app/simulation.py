@@ -20,7 +20,7 @@ from bpf.core.devss import LaggedDevss
 from bpf.core.frame import Frame
 from bpf.core.nonlinear import FluidIteration
 from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
-from bpf.particles.shapes import Ellipse, collocation_count
+from bpf.particles.shapes import Ellipse, collocation_count, inside_particles
 from bpf.particles.contact import Repulsion, near_contacts
 from bpf.particles.correction import FLOOR, corrected_points, extrapolate, step_errors, window_mean
 from bpf.core.problem import FrameProblem, Solution
@@ -407,8 +407,19 @@ class Simulation:
         shift = self.frame.shift(t + self.dt)  # (case.validate: a viscoelastic run has a fixed step)
         if self.conformation is not None:
             self.conformation.advance(sol.u, self.dt, shift)
+            self.reset_interior(self.conformation, self.problem.h, t)
         if self.coarse_conformation is not None and sol.coarse is not None:
             self.coarse_conformation.advance(sol.coarse.u, self.dt, shift)
+            self.reset_interior(self.coarse_conformation, self.coarse.h, t)
+
+    def reset_interior(self, conformation: Conformation, h: float, t: float) -> None:
+        """``solver.reset_interior``: c = I on the cells inside a particle less one element h (at
+        the particles' state of time t, which moves less than h in a step)."""
+        if not self.case["solver"]["reset_interior"] or not len(self.particles):
+            return
+        p, frame = self.particles, self.frame
+        conformation.reset_inside(lambda x: inside_particles(x, frame, frame.shift(t), p.state.X, p.shapes,
+                                                             p.state.theta, margin=h))
 
     @property
     def _conformations(self) -> list[tuple[str, Conformation]]:

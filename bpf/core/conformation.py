@@ -232,6 +232,21 @@ class Conformation:
             f.interpolate(lambda x: np.vstack([np.full(x.shape[1], one), np.zeros(x.shape[1]), np.full(x.shape[1], one)]))
         self.u_prev, self.steps_taken = None, 0
 
+    def reset_inside(self, inside: Callable[[np.ndarray], np.ndarray]) -> int:
+        """Set cᵏ and cᵏ⁻¹ to I (ψ = 0) on every owned cell whose nodes are all ``inside`` (a
+        function of points (n, 2) → bool): the rigid particles hold no polymer. Returns how many
+        cells were reset on all ranks."""
+        W = self.W
+        n = W.mesh.topology.index_map(W.mesh.topology.dim).size_local
+        dofs = W.dofmap.list[:n]
+        xy = W.tabulate_dof_coordinates()[:, :2]
+        cells = np.all(inside(xy[dofs.ravel()]).reshape(dofs.shape), axis=1)
+        rest = np.array([0.0, 0.0, 0.0] if self.log else [1.0, 0.0, 1.0])
+        for f in (self.c, self.c_prev):
+            f.x.array.reshape(-1, 3)[dofs[cells].ravel()] = rest
+            f.x.scatter_forward()
+        return self.comm.allreduce(int(np.count_nonzero(cells)), op=MPI.SUM)
+
     # ---- what the Stokes solve and the outputs need ------------------------------------------------
 
     def stokes_rhs(self) -> np.ndarray:

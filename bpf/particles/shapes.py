@@ -341,3 +341,23 @@ def ellipse_gap(
     it is exactly |X1 − X2| − r1 − r2 in every case. See :func:`ellipse_separation`.
     """
     return ellipse_separation(e1, X1, th1, e2, X2, th2)[0]
+
+
+def inside_particles(points: np.ndarray, frame, shift: float, X: np.ndarray, shapes: list["Ellipse"],
+                     theta: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Which points (n, 2) of the frame lie inside a particle or one of its Lees–Edwards images
+    (lattice vectors a(L, 0) + b(Δ, H)) shrunk by ``margin`` (the semi-axes less margin): bool (n,)."""
+    from bpf.particles.contact import image_shifts
+
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    inside = np.zeros(len(pts), dtype=bool)
+    images = image_shifts(frame, shift)
+    for (cx, cy), shape, th in zip(np.asarray(X, dtype=float).reshape(-1, 2), shapes, theta):
+        b, a = shape.major - margin, shape.minor - margin
+        if a <= 0:
+            continue
+        d = pts[:, None, :] - (np.array([cx, cy]) + images)[None, :, :]  # (n, images, 2)
+        s, c = np.sin(th), np.cos(th)
+        along, across = d[..., 0] * s + d[..., 1] * c, d[..., 0] * c - d[..., 1] * s  # major, minor axis
+        inside |= np.any((across / a) ** 2 + (along / b) ** 2 < 1.0, axis=1)
+    return inside
