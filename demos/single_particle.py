@@ -2,12 +2,14 @@
 
 One ellipse at the centre of a 1×1 frame, γ̇ = η = 1, area fraction 7.068 % (the area of a disk
 of radius 0.15: b·a = 0.15²), aspect ratios a_s = 1, 1.96, 4, and 1.5, 2.5, 3, 5 for the period
-of a full rotation. Each run lasts 1.15 Jeffery periods (eq. 26). Mesh and time step (nx = 64,
-Δt = 0.02) come from scripts/orbit_convergence.py (results/orbit_convergence_single.csv); every
-number carries bpf's two-grid error bar, and Fig. 7 shows the body-fitted reference orbits of
-scripts/orbit_reference.py where they have been computed.
+of a full rotation. Each run lasts 1.15 Jeffery periods (eq. 26). The mesh (nx = 64) comes from
+scripts/orbit_convergence.py (results/orbit_convergence_single.csv). The particle moves by
+third-order Adams–Bashforth at Δt = 0.04 ([time] scheme = "ab3"): scripts/time_scheme.py measures
+its period error below the paper's AB2 at Δt = 0.02 with half the steps (--scheme ab2 runs the
+paper's scheme at its Δt = 0.02). Every number carries bpf's two-grid error bar, and Fig. 7 shows
+the body-fitted reference orbits of scripts/orbit_reference.py where they have been computed.
 
-Run:  docker/run python3 demos/single_particle.py [--quick] [--plot-only] [--dt 0.02]
+Run:  docker/run python3 demos/single_particle.py [--quick] [--plot-only] [--scheme ab3] [--dt 0.04]
 Writes out/single_particle[_quick]/<case>/ (run folders) and the figures fig5_omega.png,
 fig6_theta.png, fig7_period.png, fig8_stress.png next to them.
 """
@@ -27,13 +29,15 @@ from bpf.app.plot import save, full_rotation_period, load_run, plot_particles, p
 RADIUS = 0.15  # the disk of the same area
 FIGURE_RATIOS = (1.0, 1.96, 4.0)
 PERIOD_RATIOS = (1.0, 1.5, 1.96, 2.5, 3.0, 4.0, 5.0)
-DT = 0.02  # the time step of scripts/orbit_convergence.py's choice
+SCHEME = "ab3"
+#: each scheme's step: AB2's from scripts/orbit_convergence.py, AB3's from scripts/time_scheme.py
+DT = {"ab2": 0.02, "ab3": 0.04}
 
 
-def case(aspect: float, nx: int, dt: float, t_end: float) -> dict:
+def case(aspect: float, nx: int, dt: float, t_end: float, scheme: str = "ab2") -> dict:
     b, a = RADIUS * np.sqrt(aspect), RADIUS / np.sqrt(aspect)
     return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
-            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
+            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end, "scheme": scheme},
             "output": {"fields_every": 0, "checkpoint_every": 10},
             "particle": [{"center": [0.5, 0.5], "semi_axes": [float(b), float(a)], "theta": 0.0}]}
 
@@ -55,19 +59,24 @@ def reference_periods(path: Path = Path("results/orbit_reference.csv")) -> dict[
 
 def main() -> None:
     ap = demo_parser(__doc__)
-    ap.add_argument("--dt", type=float, default=DT, help=f"time step of the full demo (default {DT}; another one "
-                    "writes out/single_particle_dt<DT>/; --quick keeps its own)")
+    ap.add_argument("--scheme", choices=sorted(DT), default=SCHEME,
+                    help=f"particle time integration (default {SCHEME}; ab2 is the paper's)")
+    ap.add_argument("--dt", type=float, default=None, help="time step of the full demo (default: "
+                    + ", ".join(f"{v} with {k}" for k, v in DT.items()) + "; another scheme or step writes "
+                    "out/single_particle_<scheme>_dt<DT>/; --quick keeps its own)")
     args = ap.parse_args()
-    if not (np.isfinite(args.dt) and args.dt > 0):
-        ap.error(f"--dt must be positive, got {args.dt}")
+    dt = DT[args.scheme] if args.dt is None else args.dt
+    if not (np.isfinite(dt) and dt > 0):
+        ap.error(f"--dt must be positive, got {dt}")
+    default = args.scheme == SCHEME and dt == DT[SCHEME]
     root = Path("out") / ("single_particle_quick" if args.quick else
-                          "single_particle" if args.dt == DT else f"single_particle_dt{args.dt:g}")
+                          "single_particle" if default else f"single_particle_{args.scheme}_dt{dt:g}")
     if args.quick:
         ratios, nx, dt = (1.0, 4.0), 16, 0.1
-        cases = {f"as{r:g}": case(r, nx, dt, 1.0) for r in ratios}
+        cases = {f"as{r:g}": case(r, nx, dt, 1.0, args.scheme) for r in ratios}
     else:
-        ratios, nx, dt = PERIOD_RATIOS, 64, args.dt
-        cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1)) for r in ratios}
+        ratios, nx = PERIOD_RATIOS, 64
+        cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1), args.scheme) for r in ratios}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {f"a_s = {r:g}": load_run(root / f"as{r:g}") for r in ratios if (root / f"as{r:g}" / "bulk.csv").exists()}
     shown = {k: v for k, v in runs.items() if float(k.split("=")[1]) in FIGURE_RATIOS}

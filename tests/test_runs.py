@@ -156,6 +156,25 @@ def test_single_particle_demo_refuses_a_bad_time_step(tmp_path, dt):
     assert not (tmp_path / "out").exists()
 
 
+def test_queue_order_finishes_the_demo_runs_first():
+    """The single-particle demo's seven runs (steps at nx = 64, Δt = 0.04): longest first leaves the
+    a_s = 1 run alone at the end (makespan 2178); the chosen order reaches the best split of the
+    runs into two lists (2046, found here by trying every subset)."""
+    from itertools import combinations
+
+    from bpf.app.batch import makespan, queue_order
+
+    steps = {"as5": 940, "as4": 768, "as3": 602, "as2.5": 524, "as1.96": 446, "as1.5": 392, "as1": 362}
+    longest = sorted(steps, key=lambda n: -steps[n])
+    assert makespan([steps[n] for n in longest], 2) == 2178
+    total = sum(steps.values())
+    best = min(max(sum(c), total - sum(c)) for k in range(1, 7) for c in combinations(steps.values(), k))
+    assert best == 2046
+    order = queue_order(steps, 2)
+    assert sorted(order) == sorted(steps) and makespan([steps[n] for n in order], 2) == best
+    assert queue_order(steps, 1) == longest and queue_order(steps, 2, exhaustive=3) == longest
+
+
 def test_run_cases_starts_the_longest_runs_first(tmp_path, monkeypatch):
     """Cases side by side start in order of steps × cells, so the longest is not left running
     alone at the end (the single-particle demo's a_s = 5 run did: 280 s on one of two cores)."""

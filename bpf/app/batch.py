@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import subprocess
 import tomllib
@@ -15,8 +16,8 @@ from bpf.app.case import dumps, validate
 
 def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: int = 1,
               reuse_complete: bool = False) -> dict[str, int]:
-    """Run every case into ``root/<name>``, the longest (by ``estimated_cost``) first; returns the
-    exit code per case (0: complete).
+    """Run every case into ``root/<name>``, in the order ``queue_order`` gives by ``estimated_cost``
+    (longest first, or the order that finishes first); returns the exit code per case (0: complete).
 
     Each case file is validated first, so a bad demo fails before anything runs. A case that
     stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
@@ -37,7 +38,8 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "input.toml").write_text(text)
         queue.append((name, folder))
-    queue.sort(key=lambda item: -cost[item[0]])  # longest first: no long run is left alone at the end
+    order = queue_order({name: cost[name] for name, _ in queue}, workers)
+    queue.sort(key=lambda item: order.index(item[0]))
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     running: dict[str, tuple[subprocess.Popen, float]] = {}
     total, start = len(queue) + len(codes), time.monotonic()
@@ -60,6 +62,30 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
                 print(f"[{len(codes)}/{total}] {name}: {status} in {time.monotonic() - t0:.0f} s "
                       f"(elapsed {time.monotonic() - start:.0f} s)", flush=True)
     return codes
+
+
+def makespan(costs: list[float], workers: int) -> float:
+    """When the last run ends if each of ``workers`` takes the next run of the list when it is free."""
+    free = [0.0] * max(1, workers)
+    for c in costs:
+        free[free.index(min(free))] += c
+    return max(free)
+
+
+def queue_order(cost: dict[str, float], workers: int, exhaustive: int = 8) -> list[str]:
+    """The order to start runs in: longest first (no long run is left alone at the end), or, for
+    at most ``exhaustive`` runs, the order of all whose ``makespan`` is smallest (longest-first
+    can leave a short run alone at the end: the single-particle demo's seven runs finish at 2178
+    step-units longest-first against 2046 at best)."""
+    names = sorted(cost, key=lambda n: -cost[n])
+    if len(names) > exhaustive or workers < 2:
+        return names
+    best, best_span = names, makespan([cost[n] for n in names], workers)
+    for perm in itertools.permutations(names):
+        span = makespan([cost[n] for n in perm], workers)
+        if span < best_span * (1 - 1e-12):
+            best, best_span = list(perm), span
+    return list(best)
 
 
 def estimated_cost(case: dict) -> float:
