@@ -58,6 +58,18 @@ def measure(name: str, out: Path) -> dict:
             "sigma_xy": window_mean(b["t"], b["sigma_xy"], 0.0, b["t"][-1])}
 
 
+def compare(name: str, m: dict, ref: dict) -> dict:
+    """A run's measured quantities (``measure``) and their differences from the reference run's."""
+    row = {"sigma_xy": m["sigma_xy"], "sigma_xy_change": m["sigma_xy"] - ref["sigma_xy"]}
+    if name == "single":
+        row.update(period=m["period"], period_change=(m["period"] - ref["period"]) / ref["period"],
+                   n1=m["n1"], n1_change=m["n1"] - ref["n1"])
+    else:
+        row.update(max_centre_change=float(np.max(np.hypot(m["x"] - ref["x"], m["y"] - ref["y"]))),
+                   max_theta_change=float(np.max(np.abs(m["theta"] - ref["theta"]))))
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=list(SETTINGS), choices=list(SETTINGS))
@@ -77,14 +89,7 @@ def main() -> None:
             m = measure(name, out)
             ref = ref or m
             row = {"problem": name, "kind": kind, "dt": step, "tolerance": tol or "", "steps": summary["steps"],
-                   "wall_s": round(summary["wall_time_s"], 1), "sigma_xy": m["sigma_xy"],
-                   "sigma_xy_change": m["sigma_xy"] - ref["sigma_xy"]}
-            if name == "single":
-                row.update(period=m["period"], period_change=(m["period"] - ref["period"]) / ref["period"],
-                           n1=m["n1"], n1_change=m["n1"] - ref["n1"])
-            else:
-                row.update(max_centre_change=float(np.max(np.hypot(m["x"] - ref["x"], m["y"] - ref["y"]))),
-                           max_theta_change=float(np.max(np.abs(m["theta"] - ref["theta"]))))
+                   "wall_s": round(summary["wall_time_s"], 1), **compare(name, m, ref)}
             rows.append(row)
             print(", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in row.items()),
                   flush=True)

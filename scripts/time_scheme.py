@@ -23,11 +23,10 @@ import shutil
 import sys
 from pathlib import Path
 
-import numpy as np
 from mpi4py import MPI
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from adaptive_step import measure, problem  # noqa: E402
+from adaptive_step import compare, measure, problem  # noqa: E402
 
 from bpf.app.case import validate  # noqa: E402
 from bpf.app.io import write_rows  # noqa: E402
@@ -54,14 +53,7 @@ def main() -> None:
             m = measure(name, out)
             ref = ref or m
             row = {"problem": name, "scheme": scheme, "dt": step, "steps": summary["steps"],
-                   "wall_s": round(summary["wall_time_s"], 1), "sigma_xy": m["sigma_xy"],
-                   "sigma_xy_change": m["sigma_xy"] - ref["sigma_xy"]}
-            if name == "single":
-                row.update(period=m["period"], period_change=(m["period"] - ref["period"]) / ref["period"],
-                           n1=m["n1"], n1_change=m["n1"] - ref["n1"])
-            else:
-                row.update(max_centre_change=float(np.max(np.hypot(m["x"] - ref["x"], m["y"] - ref["y"]))),
-                           max_theta_change=float(np.max(np.abs(m["theta"] - ref["theta"]))))
+                   "wall_s": round(summary["wall_time_s"], 1), **compare(name, m, ref)}
             rows.append(row)
             print(", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}" for k, v in row.items()),
                   flush=True)
