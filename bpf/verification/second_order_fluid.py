@@ -28,7 +28,7 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
-__all__ = ["convected_strain_rate", "polymer_stress_limit", "sample_time", "particle_shares"]
+__all__ = ["convected_strain_rate", "sample_time", "particle_shares"]
 
 
 def _mean(expr, comm: MPI.Comm, area: float) -> float:
@@ -44,16 +44,6 @@ def convected_strain_rate(u: fem.Function, area: float, mobility: float = 0.0) -
     comm = u.function_space.mesh.comm
     m = [_mean(M[i, j], comm, area) for i, j in ((0, 0), (0, 1), (1, 1))]
     return np.array([[m[0], m[1]], [m[1], m[2]]])
-
-
-def polymer_stress_limit(u: fem.Function, area: float, fluid) -> np.ndarray:
-    """⟨τ_p⟩ to first order in λ, 2η_p⟨D⟩ + 2η_pλM, from the velocity ``u`` of the same
-    configuration (``fluid``: a bpf.fluids.viscoelastic model)."""
-    D = ufl.sym(ufl.grad(u))
-    comm = u.function_space.mesh.comm
-    d = [_mean(D[i, j], comm, area) for i, j in ((0, 0), (0, 1), (1, 1))]
-    mean_D = np.array([[d[0], d[1]], [d[1], d[2]]])
-    return 2.0 * fluid.eta_p * (mean_D + fluid.lam * convected_strain_rate(u, area, fluid.alpha))
 
 
 def sample_time(delta: float, warmup: float, frame) -> float:
@@ -82,7 +72,7 @@ def particle_shares(case: dict, shifts, warmup: float, out, comm: MPI.Comm = MPI
     class Recorded(Simulation):
         def solve(self, t: float, estimate: bool = True):
             step = super().solve(t, estimate)
-            rows[int(round(t / self.dt))] = (step.polymer, convected_strain_rate(step.u, self.frame.area))
+            rows[int(round(t / self.dt))] = (step.polymer, convected_strain_rate(step.u, self.frame.area, self.fluid.alpha))
             return step
 
     sim = Recorded(case, comm)
