@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from bpf.app.batch import demo_parser, run_cases  # noqa: E402
 from bpf.app.plot import load_run, save  # noqa: E402
+from bpf.core.conformation import symmetric_eigenvalues  # noqa: E402
 from bpf.core.frame import Frame  # noqa: E402
 from bpf.particles.correction import window_mean  # noqa: E402
 from bpf.particles.placement import random_configuration  # noqa: E402
@@ -66,8 +67,8 @@ def conformation_trace(folder: Path, log: bool = False) -> tuple[np.ndarray, np.
     c = data["conformation_c"].reshape(-1, 5)
     if not log:
         return c[:, :2], c[:, 2] + c[:, 4], int(data["step"])
-    m, r = 0.5 * (c[:, 2] + c[:, 4]), np.hypot(0.5 * (c[:, 2] - c[:, 4]), c[:, 3])
-    return c[:, :2], np.exp(m + r) + np.exp(m - r), int(data["step"])
+    low, high = symmetric_eigenvalues(c[:, 2], c[:, 3], c[:, 4])
+    return c[:, :2], np.exp(low) + np.exp(high), int(data["step"])
 
 
 def main() -> None:

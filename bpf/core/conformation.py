@@ -224,6 +224,7 @@ class Conformation:
         self.direct_solves = 0  # steps GMRES could not do, solved by LU instead
         self._x = self._A.createVecRight()
         self._M: PETSc.Mat | None = None
+        self._cells: tuple[np.ndarray, np.ndarray] | None = None  # owned cells' dofs and their points (reset_inside)
 
     def reset(self) -> None:
         """Start-up from rest: c = I (ψ = 0), no history."""
@@ -236,11 +237,11 @@ class Conformation:
         """Set cᵏ and cᵏ⁻¹ to I (ψ = 0) on every owned cell whose nodes are all ``inside`` (a
         function of points (n, 2) → bool): the rigid particles hold no polymer. Returns how many
         cells were reset on all ranks."""
-        W = self.W
-        n = W.mesh.topology.index_map(W.mesh.topology.dim).size_local
-        dofs = W.dofmap.list[:n]
-        xy = W.tabulate_dof_coordinates()[:, :2]
-        cells = np.all(inside(xy[dofs.ravel()]).reshape(dofs.shape), axis=1)
+        if self._cells is None:  # the mesh is fixed: its cells' dof points once
+            _, dofs, xy = _cell_coordinates(self.c)
+            self._cells = dofs, xy.reshape(-1, 2)
+        dofs, xy = self._cells
+        cells = np.all(inside(xy).reshape(dofs.shape), axis=1)
         rest = np.array([0.0, 0.0, 0.0] if self.log else [1.0, 0.0, 1.0])
         for f in (self.c, self.c_prev):
             f.x.array.reshape(-1, 3)[dofs[cells].ravel()] = rest
@@ -258,8 +259,7 @@ class Conformation:
         Giesekus is positive definite, so a value ≤ 0 means the discrete c has lost its physics
         (evolving log c it is e^(smallest eigenvalue of ψ), positive by construction)."""
         n = self.c.function_space.dofmap.index_map.size_local
-        xx, xy, yy = self.c.x.array[: 3 * n].reshape(-1, 3).T
-        low = 0.5 * (xx + yy) - np.hypot(0.5 * (xx - yy), xy)
+        low, _ = symmetric_eigenvalues(*self.c.x.array[: 3 * n].reshape(-1, 3).T)
         local = float(np.min(low, initial=np.inf))
         value = self.comm.allreduce(local, op=MPI.MIN)
         return float(np.exp(value)) if self.log else value
@@ -405,6 +405,12 @@ class Conformation:
             self._M.destroy()
         self._A.destroy()
         self._x.destroy()
+
+
+def symmetric_eigenvalues(xx: np.ndarray, xy: np.ndarray, yy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smaller and the larger eigenvalue of symmetric 2×2 tensors given by their components."""
+    mean, radius = 0.5 * (xx + yy), np.hypot(0.5 * (xx - yy), xy)
+    return mean - radius, mean + radius
 
 
 def _cell_coordinates(f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
