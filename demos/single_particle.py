@@ -21,7 +21,7 @@ import numpy as np
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.app.batch import demo_parser, run_cases  # noqa: E402
+from bpf.app.batch import add_time_scheme, chosen_time_scheme, demo_parser, run_cases  # noqa: E402
 from bpf.particles.correction import period_error, window_mean  # noqa: E402
 from bpf.particles.shapes import jeffery_period  # noqa: E402
 from bpf.app.plot import save, full_rotation_period, load_run, plot_particles, plot_series  # noqa: E402
@@ -59,24 +59,16 @@ def reference_periods(path: Path = Path("results/orbit_reference.csv")) -> dict[
 
 def main() -> None:
     ap = demo_parser(__doc__)
-    ap.add_argument("--scheme", choices=sorted(DT), default=SCHEME,
-                    help=f"particle time integration (default {SCHEME}; ab2 is the paper's)")
-    ap.add_argument("--dt", type=float, default=None, help="time step of the full demo (default: "
-                    + ", ".join(f"{v} with {k}" for k, v in DT.items()) + "; another scheme or step writes "
-                    "out/single_particle_<scheme>_dt<DT>/; --quick keeps its own)")
+    add_time_scheme(ap, DT, SCHEME)
     args = ap.parse_args()
-    dt = DT[args.scheme] if args.dt is None else args.dt
-    if not (np.isfinite(dt) and dt > 0):
-        ap.error(f"--dt must be positive, got {dt}")
-    default = args.scheme == SCHEME and dt == DT[SCHEME]
-    root = Path("out") / ("single_particle_quick" if args.quick else
-                          "single_particle" if default else f"single_particle_{args.scheme}_dt{dt:g}")
+    scheme, dt, name = chosen_time_scheme(ap, args, DT, SCHEME, "single_particle")
+    root = Path("out") / ("single_particle_quick" if args.quick else name)
     if args.quick:
         ratios, nx, dt = (1.0, 4.0), 16, 0.1
-        cases = {f"as{r:g}": case(r, nx, dt, 1.0, args.scheme) for r in ratios}
+        cases = {f"as{r:g}": case(r, nx, dt, 1.0, scheme) for r in ratios}
     else:
         ratios, nx = PERIOD_RATIOS, 64
-        cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1), args.scheme) for r in ratios}
+        cases = {f"as{r:g}": case(r, nx, dt, round(1.15 * jeffery_period(r, 1.0), 1), scheme) for r in ratios}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {f"a_s = {r:g}": load_run(root / f"as{r:g}") for r in ratios if (root / f"as{r:g}" / "bulk.csv").exists()}
     shown = {k: v for k, v in runs.items() if float(k.split("=")[1]) in FIGURE_RATIOS}

@@ -15,7 +15,7 @@ drains without resistance, and with this seed disks 6 and 7 close their gap at a
 until they would overlap at t = 2.52, where the run stops with that message; with two points per
 element the same pair's gap bottoms out at 0.006 (t = 3.0) and opens again.
 
-Run:  docker/run python3 demos/ten_particles.py [--quick] [--no-repulsion] [--plot-only]
+Run:  docker/run python3 demos/ten_particles.py [--quick] [--no-repulsion] [--plot-only] [--scheme ab2] [--dt 0.01]
 Writes out/ten_particles[_quick][_no_repulsion]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
 fig14_stress.png, fig15_shear_rate.png.
 """
@@ -27,7 +27,7 @@ import numpy as np
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bpf.app.batch import demo_parser, run_cases  # noqa: E402
+from bpf.app.batch import add_time_scheme, chosen_time_scheme, demo_parser, run_cases  # noqa: E402
 from bpf.core.frame import Frame  # noqa: E402
 from bpf.particles.shapes import Ellipse, jeffery_theta  # noqa: E402
 from bpf.particles.placement import random_configuration  # noqa: E402
@@ -35,13 +35,17 @@ from bpf.app.plot import save, draw_configuration, load_run, plot_series, shear_
 
 SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
+SCHEME = "ab2"
+#: each scheme's step (scripts/orbit_convergence.py, scripts/time_scheme.py)
+DT = {"ab2": 0.01, "ab3": 0.02}
 
 
-def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False, spacing: float | None = None) -> dict:
+def case(axes, nx: int, dt: float, t_end: float, repulsion: bool = False, spacing: float | None = None,
+         scheme: str = "ab2") -> dict:
     frame = Frame(1.0, 1.0, 1.0, 1.0)
     X, theta = random_configuration(frame, [Ellipse(*axes)] * 10, SEED, MIN_GAP)
     return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 1.0},
-            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
+            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end, "scheme": scheme},
             "output": {"checkpoint_every": 10},
             "repulsion": {"enabled": repulsion}, "collocation": {} if spacing is None else {"spacing": spacing},
             "particle": [{"center": [float(x), float(y)], "semi_axes": list(axes), "theta": float(th)}
@@ -54,11 +58,14 @@ def main() -> None:
                     help="run without the short-range repulsion, as the paper did")
     ap.add_argument("--spacing", type=float, default=None,
                     help="collocation spacing in element sizes (default: bpf's, 0.5)")
+    add_time_scheme(ap, DT, SCHEME)
     args = ap.parse_args()
-    root = Path("out") / (("ten_particles_quick" if args.quick else "ten_particles") + ("" if args.repulsion else "_no_repulsion"))
-    nx, dt, t_end = (24, 0.05, 0.5) if args.quick else (64, 0.01, 10.0)
+    scheme, dt, name = chosen_time_scheme(ap, args, DT, SCHEME, "ten_particles")
+    root = Path("out") / (("ten_particles_quick" if args.quick else name) + ("" if args.repulsion else "_no_repulsion"))
+    nx, t_end = (24, 0.5) if args.quick else (64, 10.0)
+    dt = 0.05 if args.quick else dt
     spacing = args.spacing
-    cases = {name: case(axes, nx, dt, t_end, args.repulsion, spacing) for name, axes in SHAPES.items()}
+    cases = {name: case(axes, nx, dt, t_end, args.repulsion, spacing, scheme) for name, axes in SHAPES.items()}
     codes = {} if args.plot_only else run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}
 

@@ -147,13 +147,28 @@ def test_demo_quick(tmp_path, demo, extra, figures):
         assert (folder / name).stat().st_size > 5000
 
 
+@pytest.mark.parametrize("demo", ["single_particle", "ten_particles"])
 @pytest.mark.parametrize("dt", ["0", "-0.02", "nan"])
-def test_single_particle_demo_refuses_a_bad_time_step(tmp_path, dt):
+def test_demo_refuses_a_bad_time_step(tmp_path, demo, dt):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    r = subprocess.run([sys.executable, str(ROOT / "demos" / "single_particle.py"), "--dt", dt], cwd=tmp_path,
+    r = subprocess.run([sys.executable, str(ROOT / "demos" / f"{demo}.py"), "--dt", dt], cwd=tmp_path,
                        capture_output=True, text=True, env=env)
     assert r.returncode == 2 and "--dt must be positive" in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_demo_study_of_another_scheme_or_step_keeps_the_demo_folder():
+    import argparse
+
+    from bpf.app.batch import add_time_scheme, chosen_time_scheme
+
+    steps = {"ab2": 0.01, "ab3": 0.02}
+    ap = argparse.ArgumentParser()
+    add_time_scheme(ap, steps, "ab2")
+    for argv, expected in (([], ("ab2", 0.01, "demo")), (["--dt", "0.01"], ("ab2", 0.01, "demo")),
+                           (["--scheme", "ab3"], ("ab3", 0.02, "demo_ab3_dt0.02")),
+                           (["--dt", "0.005"], ("ab2", 0.005, "demo_ab2_dt0.005"))):
+        assert chosen_time_scheme(ap, ap.parse_args(argv), steps, "ab2", "demo") == expected
 
 
 def test_queue_order_finishes_the_demo_runs_first():

@@ -112,3 +112,23 @@ def demo_parser(doc: str) -> argparse.ArgumentParser:
     ap.add_argument("--reuse", action="store_true",
                     help="keep run folders that already hold a finished run of the same case (resume a demo)")
     return ap
+
+
+def add_time_scheme(ap: argparse.ArgumentParser, steps: dict[str, float], default: str) -> None:
+    """--scheme and --dt for a demo whose full run uses ``steps[scheme]`` by default."""
+    ap.add_argument("--scheme", choices=sorted(steps), default=default,
+                    help=f"particle time integration (default {default}; ab2 is the paper's)")
+    ap.add_argument("--dt", type=float, default=None, help="time step of the full demo (default: "
+                    + ", ".join(f"{v} with {k}" for k, v in steps.items()) + "; another scheme or step writes "
+                    "out/<demo>_<scheme>_dt<DT>/; --quick keeps its own)")
+
+
+def chosen_time_scheme(ap: argparse.ArgumentParser, args: argparse.Namespace, steps: dict[str, float],
+                       default: str, demo: str) -> tuple[str, float, str]:
+    """The scheme, the step and the output folder's name: ``demo`` for the default pair,
+    ``<demo>_<scheme>_dt<DT>`` for any other (so a study never overwrites the demo's results)."""
+    dt = steps[args.scheme] if args.dt is None else args.dt
+    if not (dt > 0 and dt < float("inf")):
+        ap.error(f"--dt must be positive, got {dt}")
+    same = args.scheme == default and dt == steps[default]
+    return args.scheme, dt, demo if same else f"{demo}_{args.scheme}_dt{dt:g}"
