@@ -55,6 +55,7 @@ def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("frame, solver", [((1.3, 0.9, 1.7), {}), ((0.7, 1.6, -0.6), {}),
                                            ((1.3, 0.9, 1.7), {"log_conformation": True}),
+                                           ((0.7, 1.6, -0.6), {"log_conformation": True, "implicit_relaxation": True}),
                                            ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7, "projected_gradient": True}),
                                            ((1.3, 0.9, 1.7), {"devss_viscosity": 0.7, "devss_projection": "lagged"})])
 def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame, solver):
@@ -62,7 +63,8 @@ def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, fr
     σ_xy(t) = [η_s + η_p(1 − e^{−t/λ})]γ̇ and N1(t) = 2η_pλγ̇²[1 − (1 + t/λ)e^{−t/λ}]. The
     conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
     error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
-    solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too),
+    solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too; also
+    with its relaxation linearised about ψ*),
     with DEVSS and DEVSS-G's G together (D_h = D and G = ∇u for a uniform gradient), and with lagged
     DEVSS (D_h of the last velocity is D for a steady uniform shear)."""
     fluid = fluid_from_parameters(OLDROYD_B)
@@ -120,8 +122,9 @@ def test_a_run_that_lost_positive_definiteness_says_when():
     assert positive_definiteness({"t": series["t"], "c_min_eigenvalue": np.full(4, np.nan)}) == {}
 
 
-@pytest.mark.parametrize("log", [False, True])
-def test_giesekus_steady_shear_matches_the_closed_form(shared, log):
+@pytest.mark.parametrize("solver", [{}, {"log_conformation": True},
+                                    {"log_conformation": True, "implicit_relaxation": True}])
+def test_giesekus_steady_shear_matches_the_closed_form(shared, solver):
     """The steady state of start-up is the analytic Giesekus shear flow: the closed form gives the
     literature values at α = 0.2, Wi = 1 and solves the algebraic equations at other α, Wi; bpf's
     ⟨τ_p⟩ and ⟨σ_xy⟩ reach it (the steady state of the BDF2 scheme is the exact one)."""
@@ -133,7 +136,7 @@ def test_giesekus_steady_shear_matches_the_closed_form(shared, log):
         L = np.array([[0.0, wi], [0.0, 0.0]])
         residual = -(L @ C + C @ L.T) + (C - np.eye(2)) + alpha * (C - np.eye(2)) @ (C - np.eye(2))
         assert np.max(np.abs(residual)) < 1e-12, (alpha, wi, residual)
-    bulk = run(case(GIESEKUS, nx=4, frame=(1.2, 0.8, 1.0), dt=0.1, t_end=30.0, solver={"log_conformation": log}),
+    bulk = run(case(GIESEKUS, nx=4, frame=(1.2, 0.8, 1.0), dt=0.1, t_end=30.0, solver=solver),
                shared / "g")
     c = g.steady_shear(1.0)
     assert bulk["sigma_xy_polymer"][-1] == pytest.approx(g.modulus * c[1], rel=1e-9)
@@ -477,16 +480,18 @@ def test_two_grid_error_bars_carry_their_own_conformation(shared):
       "relaxation_time": None, "log": True}, "solver.log_conformation = true needs a viscoelastic [fluid]"),
     ({"model": "newtonian", "viscosity": 1.0, "solvent_viscosity": None, "polymer_viscosity": None,
       "relaxation_time": None, "projected": True}, "solver.projected_gradient = true needs a viscoelastic [fluid]"),
+    ({"implicit": True}, "solver.implicit_relaxation = true is a form of the log-conformation"),
     ({"devss": 0.5, "projection": "continous"}, "solver.devss_projection must be one of continuous, discontinuous, "
                                                 "lagged, got 'continous' (did you mean 'continuous'?)"),
 ])
 def test_bad_viscoelastic_tables_are_named(change, message):
     fluid = {k: v for k, v in dict(copy.deepcopy(OLDROYD_B), **change).items()
-             if v is not None and k not in ("devss", "log", "projected", "projection")}
+             if v is not None and k not in ("devss", "log", "projected", "projection", "implicit")}
     solver = {"devss_viscosity": change["devss"]} if "devss" in change else {}
     solver.update({"devss_projection": change["projection"]} if "projection" in change else {})
     solver.update({"log_conformation": change["log"]} if "log" in change else {})
     solver.update({"projected_gradient": change["projected"]} if "projected" in change else {})
+    solver.update({"implicit_relaxation": change["implicit"]} if "implicit" in change else {})
     raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "mesh": {"nx": 4, "ny": 4},
            "time": {"dt": 0.1, "t_end": 0.1}, "fluid": fluid, "solver": solver}
     with pytest.raises(CaseError) as err:
@@ -522,6 +527,42 @@ def test_log_conformation_rate_is_the_derivative_of_log_c(psi):
     e = fem.Expression(ufl.as_vector([exp_tensor(fem.Constant(m, P))[i, j] for i, j in ((0, 0), (0, 1), (1, 1))]),
                        np.array([[0.5, 0.5]])).eval(m, np.array([0], dtype=np.int32)).ravel()
     assert e == pytest.approx([c[0, 0], c[0, 1], c[1, 1]], rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.3])
+def test_relaxation_jacobian_is_the_derivative_of_the_relaxation(alpha):
+    """The implicit relaxation of the log-conformation (bpf.core.conformation.relaxation_jacobian):
+    g'(μ) is the derivative of g(μ) (central differences, Oldroyd-B and Giesekus), and along any X
+    that commutes with ψ, J(X) is the derivative of the matrix function g(ψ) = Σ g(μᵢ) nᵢnᵢ,
+    d/dε g(ψ + εX) at ε = 0 (numpy's eigh); along a non-commuting X it keeps only X's part on
+    ψ's eigenbasis diagonal (nᵢ·J(X) nⱼ = 0 for i ≠ j)."""
+    from dolfinx import mesh as dmesh
+
+    from bpf.core.conformation import relaxation_jacobian
+
+    fluid = Giesekus(0.5, 0.5, 0.7, alpha) if alpha else OldroydB(0.5, 0.5, 0.7)
+    mu = np.linspace(-3.0, 2.0, 11)
+    eps = 1e-6
+    slope = (fluid.relaxation_eigen(mu + eps) - fluid.relaxation_eigen(mu - eps)) / (2 * eps)
+    assert fluid.relaxation_eigen_slope(mu) == pytest.approx(slope, rel=1e-8)
+    m = dmesh.create_unit_square(MPI.COMM_SELF, 1, 1, dmesh.CellType.quadrilateral)
+    P = np.array([[0.7, -0.9], [-0.9, -1.6]])
+
+    def jacobian(X):
+        J = relaxation_jacobian(fem.Constant(m, P), fem.Constant(m, np.asarray(X)), fluid)
+        e = fem.Expression(ufl.as_vector([J[i, j] for i, j in ((0, 0), (0, 1), (1, 0), (1, 1))]), np.array([[0.5, 0.5]]))
+        return e.eval(m, np.array([0], dtype=np.int32)).reshape(2, 2)
+
+    def g(psi):
+        w, n = np.linalg.eigh(psi)
+        return (n * fluid.relaxation_eigen(w)) @ n.T / fluid.lam
+
+    X = 0.4 * P - 0.3 * np.eye(2)  # commutes with ψ
+    d = (g(P + eps * X) - g(P - eps * X)) / (2 * eps)
+    assert jacobian(X) == pytest.approx(d, abs=1e-7 * np.max(np.abs(d)))
+    n = np.linalg.eigh(P)[1]
+    J = n.T @ jacobian(np.array([[0.3, 0.8], [0.8, -0.2]])) @ n
+    assert abs(J[0, 1]) < 1e-12 and abs(J[1, 0]) < 1e-12 and np.min(np.abs(np.diag(J))) > 1e-3
 
 
 def test_a_stalled_gmres_falls_back_to_lu(shared):

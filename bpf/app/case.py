@@ -73,6 +73,8 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
                                                 "order in time; it stabilises small β)"),
         "log_conformation": (bool, False, "a viscoelastic [fluid]: evolve ψ = log c (Fattal & Kupferman), "
                                           "positive definite at any Weissenberg number, instead of c itself"),
+        "implicit_relaxation": (bool, False, "log_conformation: the relaxation term linearised about the extrapolated ψ* "
+                                             "(second order, implicit where c is nearly singular) instead of explicit"),
         "projected_gradient": (bool, False, "a viscoelastic [fluid]: the constitutive equation sees G, the continuous "
                                             "bilinear L² projection of ∇u (DEVSS-G/DG; bpf/core/gradient.py), instead of ∇u"),
     },
@@ -347,6 +349,9 @@ def _solver(case: dict[str, Any], errors: list[str]) -> None:
     for key in ("log_conformation", "projected_gradient"):
         if case["solver"].get(key) is True and not viscoelastic:
             errors.append(f"solver.{key} = true needs a viscoelastic [fluid] (model = \"oldroyd_b\" or \"giesekus\")")
+    if case["solver"].get("implicit_relaxation") is True and case["solver"].get("log_conformation") is not True:
+        errors.append("solver.implicit_relaxation = true is a form of the log-conformation (the c equation's relaxation "
+                      "is implicit already); set solver.log_conformation = true")
     if isinstance(case["solver"].get("fluid_iteration"), str) and case["solver"]["fluid_iteration"] not in FLUID_ITERATIONS:
         errors.append(f"solver.fluid_iteration must be one of {', '.join(FLUID_ITERATIONS)}, got "
                       f"{case['solver']['fluid_iteration']!r}" + _suggest(case["solver"]["fluid_iteration"], FLUID_ITERATIONS))

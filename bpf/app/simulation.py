@@ -254,7 +254,8 @@ class Simulation:
         # so the coarse mesh of the two-grid estimate is solved every step
         self.conformation = self.coarse_conformation = None
         if viscoelastic:
-            form = dict(log=s["log_conformation"], projected_gradient=s["projected_gradient"])
+            form = dict(log=s["log_conformation"], projected_gradient=s["projected_gradient"],
+                        implicit_relaxation=s["implicit_relaxation"])
             self.conformation = Conformation(self.problem.V, self.frame, self.fluid, nx, ny, self.problem.evaluator,
                                              **form)
             if self.coarse is not None:

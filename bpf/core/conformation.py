@@ -107,6 +107,16 @@ def log_rate(psi, grad_u, fluid: Viscoelastic) -> ufl.core.expr.Expr:
     return d1 * ufl.outer(n1, n1) + d2 * ufl.outer(n2, n2) + off * (ufl.outer(n1, n2) + ufl.outer(n2, n1))
 
 
+def relaxation_jacobian(psi_star, X, fluid: Viscoelastic) -> ufl.core.expr.Expr:
+    """(1/λ) Σᵢ g'(μᵢ*) (nᵢ·X nᵢ) nᵢnᵢ: the relaxation's derivative at ψ* along X, its part in the
+    eigenbasis of ψ* (exact for an X that commutes with ψ*). Taking g(ψ*) + J*(ψᵏ⁺¹ − ψ*)
+    instead of g(ψ*) keeps the step second order (ψᵏ⁺¹ − ψ* = O(Δt²)) and makes the stiff part
+    implicit: where c is nearly singular g' = −e^{−μ}/λ is large."""
+    mu1, mu2, n1, n2 = eigen(psi_star)
+    return (fluid.relaxation_eigen_slope(mu1) * ufl.dot(n1, X * n1) * ufl.outer(n1, n1)
+            + fluid.relaxation_eigen_slope(mu2) * ufl.dot(n2, X * n2) * ufl.outer(n2, n2)) / fluid.lam
+
+
 @dataclass(frozen=True)
 class EdgePoints:
     """Quadrature points on one frame edge, their periodic images and the edge's outer normal."""
@@ -156,12 +166,13 @@ class Conformation:
     def __init__(self, V: fem.FunctionSpace, frame: Frame, fluid: Viscoelastic, nx: int, ny: int,
                  velocity_evaluator: PointEvaluator | None = None,
                  source: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None,
-                 log: bool = False, projected_gradient: bool = False):
+                 log: bool = False, projected_gradient: bool = False, implicit_relaxation: bool = False):
         """``source(x)``: a 2×2 tensor added to the right-hand side of the constitutive equation
         (a manufactured solution's; none in a run). ``log``: evolve ψ = log c (the field ``c``
         then holds ψ; ``tensor`` is c either way). ``projected_gradient``: the stretching (and
         the log-conformation's decomposition) sees G = Π∇u*, the continuous projection of
-        DEVSS-G/DG (bpf.core.gradient), instead of ∇u*."""
+        DEVSS-G/DG (bpf.core.gradient), instead of ∇u*. ``implicit_relaxation`` (log only): the
+        relaxation linearised about ψ* (``relaxation_jacobian``) instead of explicit at ψ*."""
         mesh = V.mesh
         self.comm: MPI.Comm = mesh.comm
         self.frame, self.fluid, self.nx, self.ny = frame, fluid, int(nx), int(ny)
@@ -191,8 +202,11 @@ class Conformation:
         a0, a1, a2 = self._bdf[0], self._bdf[1], self._bdf[2]
         c_n, c_nm1, c_star = as_tensor(self.c), as_tensor(self.c_prev), as_tensor(self._c_star)
         history = a0 * C + a1 * c_n + a2 * c_nm1 + ufl.dot(ufl.grad(C), w)
-        if self.log:  # ψ: advection implicit, the rest explicit at (ψ*, u*)
-            F = ufl.inner(history - log_rate(c_star, grad_w, fluid), T) * ufl.dx
+        if self.log:  # ψ: advection implicit, the rest explicit at (ψ*, u*) (the relaxation linearised)
+            rate = log_rate(c_star, grad_w, fluid)
+            if implicit_relaxation:
+                rate = rate + relaxation_jacobian(c_star, C - c_star, fluid)
+            F = ufl.inner(history - rate, T) * ufl.dx
             self.tensor = exp_tensor(c_n)
         else:
             stretch = grad_w * C + C * grad_w.T

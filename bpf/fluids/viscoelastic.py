@@ -87,6 +87,14 @@ class Viscoelastic(Fluid):
             return exp(-mu) - 1.0
         return -(1.0 - exp(-mu)) * (1.0 + self.alpha * (exp(mu) - 1.0))
 
+    def relaxation_eigen_slope(self, mu):
+        """g'(μ) of ``relaxation_eigen``: Oldroyd-B −e^{−μ}; Giesekus −(1 − α)e^{−μ} − αe^{μ}. Negative:
+        the relaxation damps ψ, stiffly where c is nearly singular (e^{−μ} large)."""
+        exp = np.exp if isinstance(mu, (float, np.ndarray)) else ufl.exp
+        if self.alpha == 0.0:
+            return -exp(-mu)
+        return -(1.0 - self.alpha) * exp(-mu) - self.alpha * exp(mu)
+
     def steady_shear(self, shear_rate) -> np.ndarray:
         """The conformation (c_xx, c_xy, c_yy) of steady simple shear u = γ̇ y e_x (any sign of γ̇).
 
