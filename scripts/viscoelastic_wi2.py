@@ -12,9 +12,12 @@ and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 %
 
 Rows of runs not given this time stay in the CSV.
 
-Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--workers 2] [--report]
+Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--wi 2] [--t-end 8]
+                                                   [--workers 2] [--report]
       (default runs: 48:0.0125:log 48:0.0125:c; rep is c or log, with a trailing G (cG, logG) for
-      the constitutive equation with DEVSS-G's projected gradient, solver.projected_gradient)
+      the constitutive equation with DEVSS-G's projected gradient, solver.projected_gradient, and
+      logI for the log-conformation with its relaxation implicit, solver.implicit_relaxation; another
+      --wi or --t-end prefixes the run's name with wi<Wi>_t<t_end>_)
 """
 
 from __future__ import annotations
@@ -33,11 +36,14 @@ from bpf.app.batch import run_cases  # noqa: E402
 from bpf.app.io import read_series, write_rows  # noqa: E402
 
 T_END = 8.0
+REPRESENTATIONS = ("c", "log", "cG", "logG", "logI")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="*", default=["48:0.0125:log", "48:0.0125:c"])
+    ap.add_argument("--wi", type=float, default=2.0, help="Weissenberg number λγ̇ (default 2)")
+    ap.add_argument("--t-end", type=float, default=T_END, help=f"final time (default {T_END:g})")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--report", action="store_true", help="only tabulate the runs already in out/viscoelastic_wi2")
     args = ap.parse_args()
@@ -45,14 +51,16 @@ def main() -> None:
     cases = {}
     for spec in args.runs:
         nx, dt, rep = spec.split(":")
-        if rep not in ("c", "log", "cG", "logG"):
-            ap.error(f"--runs {spec}: the representation must be c, log, cG or logG")
-        c = case(2.0, ten(TEN_DISKS), int(nx), float(dt), T_END, 20, log=rep.startswith("log"))
+        if rep not in REPRESENTATIONS:
+            ap.error(f"--runs {spec}: the representation must be one of {', '.join(REPRESENTATIONS)}")
+        c = case(args.wi, ten(TEN_DISKS), int(nx), float(dt), args.t_end, 20, log=rep.startswith("log"))
         c["solver"]["projected_gradient"] = rep.endswith("G")
+        c["solver"]["implicit_relaxation"] = rep == "logI"
         c["accuracy"] = {"two_grid": False}
         # the same physical repulsion range on every mesh: the demo's one element at nx = 48
         c["repulsion"]["range"] = int(nx) / 48
-        cases[f"nx{nx}_dt{dt}_{rep}"] = c
+        prefix = "" if (args.wi, args.t_end) == (2.0, T_END) else f"wi{args.wi:g}_t{args.t_end:g}_"
+        cases[f"{prefix}nx{nx}_dt{dt}_{rep}"] = c
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
     rows, series = [], {}
@@ -79,12 +87,14 @@ def main() -> None:
     print(f"wrote {write_rows(out, rows)}")
     for name in codes:  # when the two representations part (same mesh and step, both finished)
         base, _, rep = name.rpartition("_")
-        other = f"{base}_log{rep[1:]}" if rep in ("c", "cG") else None
-        if other in codes and codes[name] == codes[other] == 0:
+        others = [f"{base}_log{rep[1:]}"] + ([f"{base}_logI"] if rep == "c" else []) if rep in ("c", "cG") else []
+        for other in others:
+            if other not in codes or not codes[name] == codes[other] == 0:
+                continue
             a, b = series[name], series[other]
             n = min(len(a["t"]), len(b["t"]))
             gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
-            print(f"{base} ({rep}): ⟨σ_xy⟩ of c and log c first differ by "
+            print(f"{base} ({rep}): ⟨σ_xy⟩ of c and {other.rpartition('_')[2]} first differ by "
                   + ", ".join(f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05)
                               if np.any(gap > tol)))
 
