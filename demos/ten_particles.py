@@ -15,7 +15,12 @@ drains without resistance, and with this seed disks 6 and 7 close their gap at a
 until they would overlap at t = 2.52, where the run stops with that message; with two points per
 element the same pair's gap bottoms out at 0.006 (t = 3.0) and opens again.
 
-Run:  docker/run python3 demos/ten_particles.py [--quick] [--no-repulsion] [--plot-only] [--scheme ab2] [--dt 0.01]
+The particles move by third-order Adams–Bashforth at Δt = 0.02 ([time] scheme = "ab3"), half the
+steps of the paper's AB2 at Δt = 0.01 (--scheme ab2). Over t ≤ 3 its time error in the
+orientations and centres is 2–3× AB2's at 0.01 (scripts/time_scheme.py), which is 100× below the
+two-grid error bars; the README's numbers are the same to its precision with either.
+
+Run:  docker/run python3 demos/ten_particles.py [--quick] [--no-repulsion] [--plot-only] [--scheme ab3] [--dt 0.02]
 Writes out/ten_particles[_quick][_no_repulsion]/{ellipses,disks}/ and fig12_initial.png, fig13_theta.png,
 fig14_stress.png, fig15_shear_rate.png.
 """
@@ -35,7 +40,7 @@ from bpf.app.plot import save, draw_configuration, load_run, plot_series, shear_
 
 SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
-SCHEME = "ab2"
+SCHEME = "ab3"
 #: each scheme's step (scripts/orbit_convergence.py, scripts/time_scheme.py)
 DT = {"ab2": 0.01, "ab3": 0.02}
 
