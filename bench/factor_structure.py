@@ -9,12 +9,17 @@ analyses and factorises, each fresh:
   compressed (ICNTL(12) = 2) and constrained (3) orderings on each matching ICNTL(6) = 1–5, and
   the orderings AMD, AMF, QAMD (ICNTL(7) = 0, 2, 6), and lower pivot thresholds CNTL(1)
   (MUMPS's default for LDLᵀ is 0.01);
-- and a user ordering (ICNTL(7) = 1, what an ordering computed once from the mesh would need).
+- and a user ordering (ICNTL(7) = 1, what an ordering computed once from the mesh would need);
+- two reformulations of the step matrix (``--reformulations``): the quasi-definite regularisation
+  (−ε on every zero diagonal, so that no pivot need be delayed; no pivoting, CNTL(1) = 0) and
+  the penalty form K + ρCᵀC of the rings' collocation rows C (no ring multipliers; an
+  augmented-Lagrangian iteration would recover the multipliers), which would pay only if they
+  factorised with fewer flops than the step matrix.
 Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact, the
 residual is that of a solve with a random right-hand side; the seconds are one run each on a
 shared machine. Appends to bench/results_factor_structure.csv.
 
-Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 10] [--structure-only]
+Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 10] [--structure-only | --reformulations]
 """
 
 from __future__ import annotations
@@ -76,12 +81,41 @@ def submatrix(A: PETSc.Mat, fields: dict[str, np.ndarray], keep: list[str]) -> P
     return A.createSubMatrix(iset, iset)
 
 
+def regularised(A: PETSc.Mat, fields: dict[str, np.ndarray], eps: float) -> PETSc.Mat:
+    """A with −ε·(the velocity block's mean |diagonal|) added on the pressure, frame-constraint,
+    gauge and ring-multiplier diagonals (zero in A): a quasi-definite matrix."""
+    B = A.duplicate(copy=True)
+    d = B.createVecLeft()
+    d.set(0.0)
+    scale = float(np.mean(np.abs(A.getDiagonal().getArray()[fields["u"]])))
+    arr = d.getArray()
+    for name, rows in fields.items():
+        if name not in ("u", "rigid"):
+            arr[rows] = -eps * scale
+    d.setArray(arr)
+    B.setDiagonal(d, addv=PETSc.InsertMode.ADD_VALUES)
+    return B
+
+
+def penalty_form(A: PETSc.Mat, fields: dict[str, np.ndarray], rho: float) -> PETSc.Mat:
+    """K + ρCᵀC: the step matrix without the ring multipliers' rows and columns (K), the
+    collocation rows C (ring rows, all other columns) added as a penalty."""
+    rest = np.sort(np.concatenate([v for k, v in fields.items() if k != "ring"])).astype(PETSc.IntType)
+    ring = np.sort(fields["ring"]).astype(PETSc.IntType)
+    keep, rows = PETSc.IS().createGeneral(rest, comm=COMM), PETSc.IS().createGeneral(ring, comm=COMM)
+    K, C = A.createSubMatrix(keep, keep), A.createSubMatrix(rows, keep)
+    K.axpy(rho, C.transposeMatMult(C), structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    return K
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64"])
     ap.add_argument("--lookahead", type=int, default=10,
                     help="steps the superset pattern covers ([solver] lookahead; 0: the step's own pattern)")
     ap.add_argument("--structure-only", action="store_true", help="only the four matrices, bpf's settings")
+    ap.add_argument("--reformulations", action="store_true",
+                    help="only the step matrix and its regularised and penalty forms")
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("factor_structure.py is serial (the plain reference is assembled on one process)")
@@ -105,7 +139,11 @@ def main() -> None:
                 ("empty frame (no rings)", submatrix(A, fields, [n for n in names if n not in ("ring", "rigid")]), {}, {}),
                 ("rings' velocities given (no U, ω)", submatrix(A, fields, [n for n in names if n != "rigid"]), {}, {}),
                 ("step matrix, bpf's settings", A, {}, {})]
-        if not args.structure_only:
+        if args.reformulations:
+            runs = [runs[-1]] + [(f"regularised, ε = {eps:g}, CNTL(1) = 0", regularised(A, fields, eps), {}, {1: 0.0})
+                                 for eps in (1e-6, 1e-9)]
+            runs += [(f"penalty form K + ρCᵀC, ρ = {rho:g}", penalty_form(A, fields, rho), {}, {}) for rho in (1e2, 1e4)]
+        elif not args.structure_only:
             runs += [(f"step matrix, ICNTL(12) = {i12}, ICNTL(6) = {i6}", A, {12: i12, 6: i6}, {})
                      for i6 in (1, 2, 3, 4, 5) for i12 in (2, 3)]
             runs += [(f"step matrix, ICNTL(7) = {o}", A, {7: o}, {}) for o in (0, 2, 6)]
