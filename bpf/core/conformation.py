@@ -27,7 +27,8 @@ The Stokes solve sees τ_p = (η_p/λ)(c − I) of the current c as a known stre
 with the decomposition ∇u = Ω + B + N c⁻¹ in the eigenbasis of c (``log_rate``). The upwind DG
 advection and its frame couplings are the same; the right-hand side is explicit at the
 extrapolations ψ* and u* (semi-implicit BDF2, still second order), and c = e^ψ stays positive
-definite by construction, which keeps high Weissenberg numbers stable.
+definite by construction, which keeps high Weissenberg numbers stable. With ``implicit_relaxation``
+the relaxation is linearised about ψ* instead (``relaxation_jacobian``), implicit where it is stiff.
 """
 
 from __future__ import annotations
