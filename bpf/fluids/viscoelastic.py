@@ -25,6 +25,11 @@ from bpf.fluids.base import Fluid
 from bpf.fluids.newtonian import Newtonian
 
 
+def _exp(mu):
+    """The exponential for numbers and arrays (numpy) or UFL expressions (the forms)."""
+    return np.exp(mu) if isinstance(mu, (float, np.ndarray)) else ufl.exp(mu)
+
+
 class Viscoelastic(Fluid):
     """A solvent of viscosity η_s and a polymer of viscosity η_p and relaxation time λ."""
 
@@ -82,18 +87,16 @@ class Viscoelastic(Fluid):
         """g(μ) = f(e^μ) e^{−μ} on an eigenvalue μ of ψ = log c, f(c) = −(c − I) − α(c − I)² the
         relaxation of the constitutive equation: the log-conformation equation's relaxation term
         (Fattal & Kupferman 2004). Oldroyd-B: e^{−μ} − 1; Giesekus: −(1 − e^{−μ})(1 + α(e^μ − 1))."""
-        exp = np.exp if isinstance(mu, (float, np.ndarray)) else ufl.exp
         if self.alpha == 0.0:
-            return exp(-mu) - 1.0
-        return -(1.0 - exp(-mu)) * (1.0 + self.alpha * (exp(mu) - 1.0))
+            return _exp(-mu) - 1.0
+        return -(1.0 - _exp(-mu)) * (1.0 + self.alpha * (_exp(mu) - 1.0))
 
     def relaxation_eigen_slope(self, mu):
         """g'(μ) of ``relaxation_eigen``: Oldroyd-B −e^{−μ}; Giesekus −(1 − α)e^{−μ} − αe^{μ}. Negative:
         the relaxation damps ψ, stiffly where c is nearly singular (e^{−μ} large)."""
-        exp = np.exp if isinstance(mu, (float, np.ndarray)) else ufl.exp
         if self.alpha == 0.0:
-            return -exp(-mu)
-        return -(1.0 - self.alpha) * exp(-mu) - self.alpha * exp(mu)
+            return -_exp(-mu)
+        return -(1.0 - self.alpha) * _exp(-mu) - self.alpha * _exp(mu)
 
     def steady_shear(self, shear_rate) -> np.ndarray:
         """The conformation (c_xx, c_xy, c_yy) of steady simple shear u = γ̇ y e_x (any sign of γ̇).
