@@ -49,6 +49,7 @@ def main() -> None:
     args = ap.parse_args()
     root = Path("out/viscoelastic_wi2")
     cases = {}
+    prefix = "" if (args.wi, args.t_end) == (2.0, T_END) else f"wi{args.wi:g}_t{args.t_end:g}_"
     for spec in args.runs:
         nx, dt, rep = spec.split(":")
         if rep not in REPRESENTATIONS:
@@ -59,7 +60,6 @@ def main() -> None:
         c["accuracy"] = {"two_grid": False}
         # the same physical repulsion range on every mesh: the demo's one element at nx = 48
         c["repulsion"]["range"] = int(nx) / 48
-        prefix = "" if (args.wi, args.t_end) == (2.0, T_END) else f"wi{args.wi:g}_t{args.t_end:g}_"
         cases[f"{prefix}nx{nx}_dt{dt}_{rep}"] = c
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
@@ -87,8 +87,9 @@ def main() -> None:
     print(f"wrote {write_rows(out, rows)}")
     for name in codes:  # when the two representations part (same mesh and step, both finished)
         base, _, rep = name.rpartition("_")
-        others = [f"{base}_log{rep[1:]}"] + ([f"{base}_logI"] if rep == "c" else []) if rep in ("c", "cG") else []
-        for other in others:
+        # c against log c (cG against logG), and c against logI too
+        others = {"c": ("log", "logI"), "cG": ("logG",)}.get(rep, ())
+        for other in (f"{base}_{o}" for o in others):
             if other not in codes or not codes[name] == codes[other] == 0:
                 continue
             a, b = series[name], series[other]
