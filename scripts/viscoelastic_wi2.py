@@ -64,6 +64,12 @@ def main() -> None:
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
     rows, series = [], {}
+    missing = [name for name in codes if not (root / name / "bulk.csv").exists()]
+    if missing:  # --report on runs whose folders are gone (out/ is not kept), or runs that wrote nothing
+        print(f"no bulk.csv, left out: {', '.join(missing)}", flush=True)
+        codes = {name: code for name, code in codes.items() if name not in missing}
+    if not codes:
+        raise SystemExit("none of the runs has results in out/viscoelastic_wi2")
     for name, code in codes.items():
         folder = root / name
         bulk = series[name] = read_series(folder / "bulk.csv")
