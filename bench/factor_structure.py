@@ -10,16 +10,21 @@ analyses and factorises, each fresh:
   the orderings AMD, AMF, QAMD (ICNTL(7) = 0, 2, 6), and lower pivot thresholds CNTL(1)
   (MUMPS's default for LDLᵀ is 0.01);
 - and a user ordering (ICNTL(7) = 1, what an ordering computed once from the mesh would need);
-- two reformulations of the step matrix (``--reformulations``): the quasi-definite regularisation
-  (−ε on every zero diagonal, so that no pivot need be delayed; no pivoting, CNTL(1) = 0) and
-  the penalty form K + ρCᵀC of the rings' collocation rows C (no ring multipliers; an
-  augmented-Lagrangian iteration would recover the multipliers), which would pay only if they
-  factorised with fewer flops than the step matrix.
+- three reformulations of the step matrix (``--reformulations``): the quasi-definite
+  regularisation (−ε on every zero diagonal, so that no pivot need be delayed; no pivoting,
+  CNTL(1) = 0), the penalty form K + ρCᵀC of the rings' collocation rows C (no ring multipliers;
+  an augmented-Lagrangian iteration would recover the multipliers), and the rings' rows
+  eliminated by master–slave substitution (no ring multipliers, one velocity dof fewer per row;
+  the multipliers would be recovered from the slaves' momentum rows), which would pay only if
+  they factorised with fewer flops than the step matrix;
+- the plain and the step matrix renumbered (``--numberings``): PETSc's RCM, nested dissection
+  and QMD orderings and a random permutation as the input numbering MUMPS then orders.
 Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact, the
 residual is that of a solve with a random right-hand side; the seconds are one run each on a
 shared machine. Appends to bench/results_factor_structure.csv.
 
-Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 10] [--structure-only | --reformulations]
+Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 10]
+                                                  [--structure-only | --reformulations | --numberings]
 """
 
 from __future__ import annotations
@@ -108,6 +113,57 @@ def penalty_form(A: PETSc.Mat, fields: dict[str, np.ndarray], rho: float) -> PET
     return K
 
 
+def rings_eliminated(A: PETSc.Mat, fields: dict[str, np.ndarray]) -> tuple[PETSc.Mat, float]:
+    """TᵀKT: each ring row C_i u = 0 solved for one velocity dof of its own (the slave, the
+    largest |coefficient| not yet taken and in no frame-constraint row), u_s = −C_s⁻¹C_r u_r,
+    so that neither the ring multipliers nor the slaves are unknowns; K as in ``penalty_form``.
+    Also the smallest |c_is|/max_j|c_ij| over the rows (how well the slaves are conditioned)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    ai, aj, av = A.getValuesCSR()
+    S = sp.csr_matrix((av, aj, ai), shape=A.getSize())
+    n, ring = S.shape[0], np.sort(fields["ring"])
+    is_u = np.zeros(n, bool)
+    is_u[fields["u"]] = True
+    frame_rows = np.concatenate([v for k, v in fields.items() if k not in ("u", "p", "ring", "rigid", "devss", "gauge")])
+    free = is_u.copy()
+    free[S[frame_rows].indices] = False  # the gauge rows are dense: not avoided
+    C = S[ring].tocsr()
+    slaves, ratio = np.empty(len(ring), np.int64), np.empty(len(ring))
+    for i in range(len(ring)):
+        cols, vals = C.indices[C.indptr[i]:C.indptr[i + 1]], np.abs(C.data[C.indptr[i]:C.indptr[i + 1]])
+        j = np.argmax(np.where(free[cols], vals, -1.0))
+        if not free[cols[j]]:
+            raise RuntimeError(f"ring row {i}: every velocity dof is taken or constrained")
+        slaves[i], ratio[i], free[cols[j]] = cols[j], vals[j] / vals[is_u[cols]].max(), False
+    r = np.setdiff1d(np.arange(n), np.concatenate([ring, slaves]))
+    X = sp.csr_matrix(spla.spsolve(C[:, slaves].tocsc(), C[:, r].tocsc()))
+    eye = sp.csr_matrix((np.ones(len(r)), (r, np.arange(len(r)))), shape=(n, len(r)))
+    X = X.tocoo()
+    T = (eye - sp.csr_matrix((X.data, (slaves[X.row], X.col)), shape=(n, len(r)))).tocsr()
+    no_ring = sp.diags(np.where(np.isin(np.arange(n), ring), 0.0, 1.0))
+    K = T.T @ (no_ring @ S @ no_ring) @ T
+    K = ((K + K.T) * 0.5).tocsr()
+    K.eliminate_zeros()
+    K.sort_indices()
+    it = PETSc.IntType
+    M = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data), comm=COMM)
+    M.assemble()
+    return M, float(ratio.min())
+
+
+def renumbered(A: PETSc.Mat, numbering: str) -> PETSc.Mat:
+    """A symmetrically permuted by one of PETSc's orderings, or a random one (seeded): PORD's
+    result depends on the input numbering, which MUMPS otherwise takes as bpf's (dolfinx's)."""
+    if numbering == "random":
+        p = np.random.default_rng(20261217).permutation(A.getSize()[0]).astype(PETSc.IntType)
+        rows = PETSc.IS().createGeneral(p, comm=COMM)
+    else:
+        rows, _ = A.getOrdering(numbering)
+    return A if numbering == "natural" else A.permute(rows, rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64"])
@@ -115,7 +171,9 @@ def main() -> None:
                     help="steps the superset pattern covers ([solver] lookahead; 0: the step's own pattern)")
     ap.add_argument("--structure-only", action="store_true", help="only the four matrices, bpf's settings")
     ap.add_argument("--reformulations", action="store_true",
-                    help="only the step matrix and its regularised and penalty forms")
+                    help="only the step matrix and its regularised, penalty and eliminated forms")
+    ap.add_argument("--numberings", action="store_true",
+                    help="only the plain and step matrices, each renumbered (PETSc's RCM, ND, QMD, random)")
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("factor_structure.py is serial (the plain reference is assembled on one process)")
@@ -143,6 +201,12 @@ def main() -> None:
             runs = [runs[-1]] + [(f"regularised, ε = {eps:g}, CNTL(1) = 0", regularised(A, fields, eps), {}, {1: 0.0})
                                  for eps in (1e-6, 1e-9)]
             runs += [(f"penalty form K + ρCᵀC, ρ = {rho:g}", penalty_form(A, fields, rho), {}, {}) for rho in (1e2, 1e4)]
+            eliminated, worst = rings_eliminated(A, fields)
+            runs += [(f"rings eliminated (slaves), min |c_s|/max|c| = {worst:.3f}", eliminated, {}, {})]
+        elif args.numberings:
+            runs = [(f"{label}, {numbering} numbering", renumbered(M, numbering), {}, {})
+                    for label, M, _, _ in (runs[0], runs[-1])
+                    for numbering in ("natural", "rcm", "nd", "qmd", "random")]
         elif not args.structure_only:
             runs += [(f"step matrix, ICNTL(12) = {i12}, ICNTL(6) = {i6}", A, {12: i12, 6: i6}, {})
                      for i6 in (1, 2, 3, 4, 5) for i12 in (2, 3)]
