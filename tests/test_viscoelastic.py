@@ -275,6 +275,40 @@ def test_polymer_normal_stress_tends_to_the_second_order_fluid_limit(shared):
     assert p_bpf == pytest.approx(p_reference, rel=0.05)
 
 
+def test_polymer_stress_of_a_rotating_ellipse_tends_to_the_second_order_fluid_limit(shared):
+    """The same limit for the a_s = 4 ellipse of the disk's area (b·a = 0.15², centred, across the
+    flow at t = 0), which rotates through the samples (Θ = 0.51 … 0.97 at t = 0.6 … 1.5): M
+    changes in time, so the lag λ of M(t − λ) matters, and every sample is another tilted
+    configuration. At each of the ten instants, at nx = 24:
+    - P − P_velocity is the O(λ²) remainder of τ_p, O(Wi) in P: it doubles from Wi = 0.02 to 0.04
+      (measured 1.14e-3 → 2.28e-3 at nx = 24; 4.1e-4, 8.1e-4, 1.58e-3 at Wi = 0.01, 0.02, 0.04
+      and nx = 64, scripts/viscoelastic_small_wi.py --aspect 4);
+    - extrapolated to Wi → 0 (2P(0.02) − P(0.04)), P reaches the body-fitted limit M at the run's
+      (Δ, Θ) to 2.7 % of max|P| (9.0 % at nx = 16, 0.29 % at nx = 64)."""
+    from bpf.verification.second_order_fluid import particle_shares
+
+    shifts = np.round(np.arange(1, 11) * 0.1, 12)
+    b, a = 0.15 * 2.0, 0.15 / 2.0
+    shares = {}
+    for wi in (0.02, 0.04):
+        fluid = dict(OLDROYD_B, solvent_viscosity=0.5, polymer_viscosity=0.5, relaxation_time=wi)
+        c = case(fluid, [{"center": [0.5, 0.5], "semi_axes": [b, a], "theta": 0.0}], nx=24, dt=wi / 4,
+                 t_end=1.55 + 1.1 * wi)
+        shares[wi] = particle_shares(c, shifts, 0.55, shared / f"second_order_fluid_ellipse_{wi:g}", COMM)
+    remainder = {wi: np.max(np.abs(s["p_bpf"] - s["p_velocity"])) for wi, s in shares.items()}
+    assert 1.6 < remainder[0.04] / remainder[0.02] < 2.4, remainder
+    ref = None
+    if COMM.rank == 0:
+        from bpf.verification.reference_lattice import solve_lattice_reference
+        ref = [solve_lattice_reference(1, 1, 1, 1, d, [(b, a, (0.5, 0.5), float(th[0]))], 0.02, 0.005)
+               ["convected_strain_rate"] for d, th in zip(shifts, shares[0.02]["theta"])]
+    M_ref = np.array(COMM.bcast(ref))
+    p_reference = M_ref[:, 0, 0] - M_ref[:, 1, 1] - 1
+    p_limit = 2 * shares[0.02]["p_bpf"] - shares[0.04]["p_bpf"]
+    assert np.ptp(shares[0.02]["theta"]) > 0.4  # the samples are different orientations
+    assert np.max(np.abs(p_limit - p_reference)) < 0.05 * np.max(np.abs(p_reference)), (p_limit, p_reference)
+
+
 @pytest.mark.parametrize("solver", [{"devss_viscosity": 0.5}, {"devss_viscosity": 0.5, "devss_projection": "discontinuous"},
                                     {"projected_gradient": True}])
 def test_devss_is_consistent(shared, solver):
