@@ -16,7 +16,7 @@ conformation at all.  Three columns per instant:
   independent of the rigid ring too.
 
 ``--aspect 4`` puts the demos' a_s = 4 ellipse of the same area at the centre instead, across the
-flow at t = 0 (Θ = 0). It rotates through the samples (Θ ≈ 0.5–1.4 at t = 0.6–1.5), so its M
+flow at t = 0 (Θ = 0). It rotates through the samples (Θ = 0.51–0.97 at t = 0.6–1.5), so its M
 changes in time and the lag λ of M(t − λ) is tested, and every sample is another tilted
 configuration for the body-fitted reference.
 
@@ -105,11 +105,10 @@ def report(rows: list[dict]) -> None:
         mid = next(r for r in rs if abs(r["shift"] - 0.5) < 1e-9)
         col = {k: np.array([r[k] for r in rs]) for k in rs[0]}
         means = " / ".join(f"{np.mean(col[k]):.6f}" for k in ("p_bpf", "p_velocity", "p_reference"))
+        largest = " / ".join(f"{np.max(np.abs(col[x] - col[y])):.2e}" for x, y in
+                             (("p_bpf", "p_velocity"), ("p_velocity", "p_reference"), ("p_bpf", "p_reference")))
         print(f"Wi={wi:<5g} nx={int(nx):<4d} λ/Δt={wi / dt:<3.0f}   "
-              f"{mid['p_bpf']:.6f} / {mid['p_velocity']:.6f} / {mid['p_reference']:.6f}   {means}   "
-              + " / ".join(f"{np.max(np.abs(col[x] - col[y])):.2e}" for x, y in
-                           (("p_bpf", "p_velocity"), ("p_velocity", "p_reference"), ("p_bpf", "p_reference")))
-              + f"          "
+              f"{mid['p_bpf']:.6f} / {mid['p_velocity']:.6f} / {mid['p_reference']:.6f}   {means}   {largest}          "
               f"{np.mean(col['q_bpf'] - col['q_velocity']):.2e}          "
               f"{np.max(np.abs(col['q_velocity'] - col['q_reference'])):.2e}")
 

@@ -63,19 +63,18 @@ def particle_shares(case: dict, shifts, warmup: float, out, comm: MPI.Comm = MPI
 
     and their second-order-fluid limits from the run's own velocity at t, p_velocity = M_N1/γ̇² − 1,
     q_velocity = M_xy/γ̇² (t = ``sample_time(Δ, warmup)``; the lag λ is the next order's
-    −λ dM/dt), with the configuration M belongs to: the particles' centres ``center`` (n × 2)
-    and orientations ``theta`` (n) at t, one row per shift. ``case["time"]["t_end"]`` must reach
-    the last sample; the step must divide the sample times and λ."""
+    −λ dM/dt), and the particles' orientations ``theta`` at t (one row per shift), the
+    configuration M belongs to. ``case["time"]["t_end"]`` must reach the last sample; the step
+    must divide the sample times and λ."""
     from bpf.app.simulation import Simulation
 
-    rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    rows: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # step → ⟨τ_p⟩, M, Θ
 
     class Recorded(Simulation):
         def solve(self, t: float, estimate: bool = True):
             step = super().solve(t, estimate)
-            state = self.particles.state
             rows[int(round(t / self.dt))] = (step.polymer, convected_strain_rate(step.u, self.frame.area, self.fluid.alpha),
-                                             np.array(state.X, dtype=float), np.array(state.theta, dtype=float))
+                                             np.array(self.particles.state.theta, dtype=float))
             return step
 
     sim = Recorded(case, comm)
@@ -90,12 +89,11 @@ def particle_shares(case: dict, shifts, warmup: float, out, comm: MPI.Comm = MPI
             raise ValueError(f"no step at t = {t:g} (Δt = {dt:g}, t_end = {case['time']['t_end']:g})")
         return rows[k][which]
 
-    out_ = {key: [] for key in ("p_bpf", "p_velocity", "q_bpf", "q_velocity", "center", "theta")}
+    out_ = {key: [] for key in ("p_bpf", "p_velocity", "q_bpf", "q_velocity", "theta")}
     for delta in shifts:
         t = sample_time(float(delta), warmup, frame)
         tau, M = at(t + lam, 0), at(t, 1)
-        out_["center"].append(at(t, 2))
-        out_["theta"].append(at(t, 3))
+        out_["theta"].append(at(t, 2))
         out_["p_bpf"].append((tau[0, 0] - tau[1, 1]) / scale - 1)
         out_["q_bpf"].append((tau[0, 1] - fluid.eta_p * gdot) / scale)
         out_["p_velocity"].append((M[0, 0] - M[1, 1]) / gdot**2 - 1)
