@@ -146,8 +146,11 @@ def test_fluid_table_newtonian_is_frame_viscosity_exactly():
     parts = PARTICLES["ellipse"]
     a = Simulation(case(None, parts), COMM).solve(0.1)
     b = Simulation(case({"model": "newtonian", "viscosity": 1.0}, parts), COMM).solve(0.1)
-    assert a.stress.tensor.tolist() == b.stress.tensor.tolist()
-    assert a.rigid.tolist() == b.rigid.tolist()
+    # one rank: the same operations, bitwise. On several, MUMPS's dynamic scheduling may sum in
+    # another order from one factorisation to the next (seen on a loaded machine: 8e-12 relative)
+    rtol, atol = (0.0, 0.0) if COMM.size == 1 else (1e-9, 1e-12)
+    np.testing.assert_allclose(a.stress.tensor, b.stress.tensor, rtol=rtol, atol=atol)
+    np.testing.assert_allclose(a.rigid, b.rigid, rtol=rtol, atol=atol)
     assert a.fine.iterations == b.fine.iterations == 0
 
 
