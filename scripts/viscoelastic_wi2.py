@@ -101,9 +101,9 @@ def main() -> None:
             a, b = series[name], series[other]
             n = min(len(a["t"]), len(b["t"]))
             gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
-            print(f"{base} ({rep}): ⟨σ_xy⟩ of c and {other.rpartition('_')[2]} first differ by "
-                  + ", ".join(f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05)
-                              if np.any(gap > tol)))
+            parted = [f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05) if np.any(gap > tol)]
+            print(f"{base} ({rep}): ⟨σ_xy⟩ of c and {other.rpartition('_')[2]} "
+                  + (f"first differ by {', '.join(parted)}" if parted else "stay within 1 % of each other"))
 
 
 if __name__ == "__main__":
