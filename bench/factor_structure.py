@@ -40,7 +40,7 @@ from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench import COMM, case, configurations  # noqa: E402
-from plain_periodic import plain_periodic_matrix  # noqa: E402
+from plain_periodic import plain_periodic_matrix, serial_aij  # noqa: E402
 
 from bpf.app.simulation import Simulation  # noqa: E402
 from bpf.core.system import MumpsOptions, MumpsSolver, SolverError  # noqa: E402
@@ -146,11 +146,7 @@ def rings_eliminated(A: PETSc.Mat, fields: dict[str, np.ndarray]) -> tuple[PETSc
     K = T.T @ (no_ring @ S @ no_ring) @ T
     K = ((K + K.T) * 0.5).tocsr()
     K.eliminate_zeros()
-    K.sort_indices()
-    it = PETSc.IntType
-    M = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data), comm=COMM)
-    M.assemble()
-    return M, float(ratio.min())
+    return serial_aij(K), float(ratio.min())
 
 
 def renumbered(A: PETSc.Mat, numbering: str) -> PETSc.Mat:
@@ -162,6 +158,21 @@ def renumbered(A: PETSc.Mat, numbering: str) -> PETSc.Mat:
     else:
         rows, _ = A.getOrdering(numbering)
     return A if numbering == "natural" else A.permute(rows, rows)
+
+
+def first_step(name: str, lookahead: int = 10) -> tuple[Simulation, PETSc.Mat, dict[str, np.ndarray], PETSc.Mat]:
+    """A bench configuration's first step solved (no two-grid estimate): the simulation, its
+    assembled step matrix with the row indices of each field, and the plain periodic matrix of
+    its mesh."""
+    nx, parts, size = configurations()[name]()
+    c = case(nx, parts, size=size)
+    c["accuracy"]["two_grid"] = False
+    c["solver"]["lookahead"] = lookahead
+    sim = Simulation(c, COMM)
+    sim.solve(0.0, estimate=False)
+    kept = sim.problem._kept
+    fields = {f.name: iset.getIndices() for f, iset in zip(kept.fields, kept.is_rows)}
+    return sim, kept.A, fields, serial_aij(plain_periodic_matrix(sim.frame, nx, nx)[0])
 
 
 def main() -> None:
@@ -178,20 +189,7 @@ def main() -> None:
     if COMM.size > 1:
         raise SystemExit("factor_structure.py is serial (the plain reference is assembled on one process)")
     for name in args.only:
-        nx, parts, size = configurations()[name]()
-        c = case(nx, parts, size=size)
-        c["accuracy"]["two_grid"] = False
-        c["solver"]["lookahead"] = args.lookahead
-        sim = Simulation(c, COMM)
-        sim.solve(0.0, estimate=False)
-        kept = sim.problem._kept
-        A = kept.A
-        fields = {f.name: iset.getIndices() for f, iset in zip(kept.fields, kept.is_rows)}
-        K, _ = plain_periodic_matrix(sim.frame, nx, nx)
-        it = PETSc.IntType
-        plain = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data),
-                                      comm=PETSc.COMM_SELF)
-        plain.assemble()
+        _, A, fields, plain = first_step(name, args.lookahead)
         names = list(fields)
         runs = [("plain periodic matrix", plain, {}, {}),
                 ("empty frame (no rings)", submatrix(A, fields, [n for n in names if n not in ("ring", "rigid")]), {}, {}),

@@ -28,10 +28,9 @@ from pathlib import Path
 from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import COMM, case, configurations  # noqa: E402
-from plain_periodic import plain_periodic_matrix  # noqa: E402
+from bench import COMM  # noqa: E402
+from factor_structure import first_step  # noqa: E402
 
-from bpf.app.simulation import Simulation  # noqa: E402
 from bpf.core.system import MumpsOptions, MumpsSolver  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_other_solvers.csv"
@@ -46,38 +45,38 @@ def timed(M: PETSc.Mat, solver: str | None, options) -> dict:
     the relative residual of the solve (a random right-hand side)."""
     b, x = M.createVecLeft(), M.createVecRight()
     b.setRandom(PETSc.Random().create(COMM))
+    db = PETSc.Options()
     if solver is None:
         mumps = MumpsSolver(COMM, options)
         mumps.set_operator(M)
+        solve, close = mumps.solve, mumps.destroy
     else:
-        db = PETSc.Options()
         for k, v in options.items():
-            db[k] = v
+            db[k] = v  # read when the factorisation is set up: kept until the end
         ksp = PETSc.KSP().create(COMM)
-        ksp.setOperators(M)
         ksp.setType("preonly")
         ksp.getPC().setType("lu")
         ksp.getPC().setFactorSolverType(solver)
         ksp.setFromOptions()
+
+        def solve(b, x):
+            ksp.setOperators(M)  # new values: the next setUp refactorises
+            ksp.setUp()
+            ksp.solve(b, x)
+        close = ksp.destroy
     seconds = []
     for _ in range(2):
         t0 = time.perf_counter()
-        if solver is None:
-            mumps.solve(b, x)
-        else:
-            ksp.setUp()
-            ksp.solve(b, x)
+        solve(b, x)
         seconds.append(time.perf_counter() - t0)
         M.assemble()  # the same pattern: the second round refactorises numerically
-        if solver is not None:
-            ksp.setOperators(M)
     r = b.duplicate()
     M.mult(x, r)
     r.axpy(-1.0, b)
     out = {"fresh_s": seconds[0], "numeric_s": seconds[1], "residual": r.norm() / b.norm()}
-    (mumps if solver is None else ksp).destroy()
+    close()
     for k in options if solver is not None else ():
-        del db[k]  # read when the factorisation is set up, so kept until here
+        del db[k]
     for v in (b, x, r):
         v.destroy()
     return out
@@ -95,18 +94,9 @@ def main() -> None:
         if new:
             w.writeheader()
         for name in args.only:
-            nx, parts, size = configurations()[name]()
-            c = case(nx, parts, size=size)
-            c["accuracy"]["two_grid"] = False
-            sim = Simulation(c, COMM)
-            sim.solve(0.0, estimate=False)
-            K, n = plain_periodic_matrix(sim.frame, nx, nx)
-            it = PETSc.IntType
-            plain = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data),
-                                          comm=PETSc.COMM_SELF)
-            plain.assemble()
+            _, step, _, plain = first_step(name)
             for label, (solver, options) in SOLVERS.items():
-                for matrix, M in (("plain periodic", plain), ("step", sim.problem._kept.A)):
+                for matrix, M in (("plain periodic", plain), ("step", step)):
                     row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "matrix": matrix,
                            "unknowns": M.getSize()[0], "solver": label, **timed(M, solver, options)}
                     w.writerow(row)

@@ -55,13 +55,21 @@ def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix
     return K, K.shape[0]
 
 
-def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsOptions) -> dict:
-    """Seconds of a fresh MUMPS analysis + factorisation + solve of the plain periodic matrix."""
-    K, n = plain_periodic_matrix(frame, nx, ny)
+def serial_aij(K: sp.csr_matrix) -> PETSc.Mat:
+    """The scipy matrix K as an assembled PETSc AIJ matrix on one process."""
+    K = K.tocsr()
+    K.sort_indices()
     it = PETSc.IntType
     A = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data),
                               comm=PETSc.COMM_SELF)
     A.assemble()
+    return A
+
+
+def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsOptions) -> dict:
+    """Seconds of a fresh MUMPS analysis + factorisation + solve of the plain periodic matrix."""
+    K, n = plain_periodic_matrix(frame, nx, ny)
+    A = serial_aij(K)
     b, x = A.createVecLeft(), A.createVecRight()
     b.array[:] = 1.0
     solver = MumpsSolver(MPI.COMM_SELF, options)
