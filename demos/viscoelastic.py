@@ -5,7 +5,8 @@ relaxation time λ = Wi/γ̇; Wi = 0 is the Newtonian fluid of η0. The frames a
 demos/single_particle.py (the disk r = 0.15 and the a_s = 4 ellipse at the centre of a 1 × 1
 frame, γ̇ = 1) and of demos/ten_particles.py (ten disks r = 0.1, φ = 31.4 %, the same random
 configuration, short-range repulsion). Every run starts from rest (c = I) and carries bpf's
-two-grid error bars (each mesh evolves its own conformation). The ten-disk frame at Wi = 2
+two-grid error bars (each mesh evolves its own conformation); each average also gets its
+sampling error (bpf.app.sampling), which the fluctuating ten-disk frame needs. The ten-disk frame at Wi = 2
 evolves log c with half the time step: at the demo's Δt = 0.025 evolving c diverges at t ≈ 7.2
 and the log-conformation fails at t ≈ 6.6; at Δt = 0.0125 evolving c fails at t ≈ 8.6 (README).
 
@@ -26,6 +27,7 @@ from bpf.app.batch import demo_parser, run_cases  # noqa: E402
 from bpf.app.plot import load_run, save  # noqa: E402
 from bpf.core.conformation import symmetric_eigenvalues  # noqa: E402
 from bpf.core.frame import Frame  # noqa: E402
+from bpf.app.sampling import sampling_error  # noqa: E402
 from bpf.particles.correction import window_mean  # noqa: E402
 from bpf.particles.placement import random_configuration  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
@@ -147,6 +149,13 @@ def main() -> None:
                    "psi1": mean["n1"] / gdot2, "psi1_error": mean["n1_error"] / gdot2,
                    "sigma_xy_polymer": mean["sigma_xy_polymer"], "n1_polymer": mean["n1_polymer"],
                    "fluid_psi1": 2 * 0.5 * wi}
+            # the sampling error of the window's average (bpf.app.sampling): the ten disks' stress
+            # fluctuates as they rearrange, so the window holds only a few independent samples
+            inside = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+            sxy, n1 = (sampling_error(t[inside], b[k][inside]) for k in ("sigma_xy", "n1"))
+            row.update({"relative_viscosity_sampling_error": sxy.error / abs(tau), "psi1_sampling_error": n1.error / gdot2,
+                        "independent_samples": min(sxy.independent_samples, n1.independent_samples),
+                        "sampling_reliable": sxy.reliable and n1.reliable})
             if group == "disk":
                 p = run.particles[0]
                 row["omega"] = window_mean(p["t"], p["omega"], t0, t1)
@@ -164,10 +173,10 @@ def main() -> None:
             continue
         wi = np.array([r["wi"] for r in sel])
         label = {"ten_disks": "ten disks, φ = 31.4 %", "disk": "one disk, φ = 7.1 %", "ellipse": "one a_s = 4, φ = 7.1 %"}[group]
-        axes[0].errorbar(wi, [r["relative_viscosity"] for r in sel], [r["relative_viscosity_error"] for r in sel],
-                         marker=marker, capsize=3, label=label)
-        axes[1].errorbar(wi, [r["psi1"] for r in sel], [r["psi1_error"] for r in sel], marker=marker, capsize=3,
-                         label=label)
+        for ax, key in zip(axes, ("relative_viscosity", "psi1")):
+            # bars: the discretisation error plus the sampling error (NaN: too few rows to estimate it)
+            bar = [r[f"{key}_error"] + np.nan_to_num(r[f"{key}_sampling_error"]) for r in sel]
+            ax.errorbar(wi, [r[key] for r in sel], bar, marker=marker, capsize=3, label=label)
     w = np.linspace(0, 2, 50)
     axes[1].plot(w, 2 * 0.5 * w, "k:", label=r"fluid alone, $2\eta_p\lambda$")
     axes[0].set_ylabel(r"$\eta_r = \langle\sigma_{xy}\rangle/(\eta_0\dot\gamma)$")

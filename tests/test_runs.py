@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from bpf.app.io import read_series
+from bpf.app.sampling import sampling_error
 
 pytestmark = pytest.mark.serial_only
 ROOT = Path(__file__).resolve().parent.parent
@@ -99,6 +100,11 @@ def test_signal_then_restart_reproduces_the_uninterrupted_run(tmp_path, sig):
     window = (bulk["t"] >= 1.0 - 1e-12)
     assert s_full["relative_viscosity"] == pytest.approx(np.mean(bulk["sigma_xy"][window]), rel=1e-12)
     assert s_full["average_window"] == [1.0, 4.0]
+    # the sampling error of that average: of the same rows (bpf.app.sampling), and the restart's alike
+    expected = sampling_error(bulk["t"][window], bulk["sigma_xy"][window])
+    assert s_full["mean_sigma_xy_sampling_error"] == pytest.approx(expected.error, rel=1e-12)
+    assert s_full["sampling"]["sigma_xy"]["independent_samples"] == pytest.approx(expected.independent_samples)
+    assert s_cut["mean_n1_sampling_error"] == pytest.approx(s_full["mean_n1_sampling_error"], rel=1e-6)
 
 
 def test_fields_for_paraview(tmp_path):

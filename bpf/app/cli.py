@@ -107,5 +107,24 @@ def _run(args, comm: MPI.Comm) -> int:
             eta = "eta" if summary["fluid"]["model"] == "newtonian" else f"eta(gamma_dot) = {summary['matrix_viscosity']:.6g}"
             lines.append(f"bpf: over t in [{t0:g}, {t1:g}]: relative viscosity <sigma_xy>/(eta gamma_dot) = "
                          f"{summary['relative_viscosity']:.6f} ({eta}), mean N1 = {summary['mean_n1']:.6g}")
+            lines.append(sampling_line(summary))
         print("\n".join(lines), file=sys.stderr)
     return 0
+
+
+def sampling_line(summary: dict) -> str:
+    """The averages' error bars: the two-grid discretisation error and the sampling error
+    (bpf.app.sampling), with the independent samples the window held."""
+    s = summary["sampling"]["sigma_xy"]
+    if summary["relative_viscosity_sampling_error"] is None:
+        return "bpf: sampling error: not estimated (fewer than 8 rows in the averaging window)"
+
+    def bar(key: str) -> str:
+        value = summary.get(key)
+        return "not estimated" if value is None else f"{value:.2g}"
+    line = (f"bpf: error bars of the relative viscosity: discretisation {bar('relative_viscosity_error')}, "
+            f"sampling {bar('relative_viscosity_sampling_error')} ({s['independent_samples']:.3g} independent "
+            f"samples, correlation time {s['correlation_time']:.3g}")
+    if not s["reliable"]:
+        line += "; the window is too short to measure it: a lower bound"
+    return line + ")"

@@ -20,6 +20,7 @@ from bpf.core.devss import LaggedDevss
 from bpf.core.frame import Frame
 from bpf.core.nonlinear import FluidIteration
 from bpf.app.io import CsvSeries, FieldWriter, Progress, read_series, save_checkpoint
+from bpf.app.sampling import sampling_error
 from bpf.particles.shapes import Ellipse, collocation_count, inside_particles
 from bpf.particles.contact import Repulsion, near_contacts
 from bpf.particles.correction import FLOOR, corrected_points, extrapolate, step_errors, window_mean
@@ -608,6 +609,9 @@ class Simulation:
                 # bar of a time average is the average of the rows' error bars (NaN: not estimated)
                 sxy_err = float(mean("sigma_xy_error"))
                 n1_err = float(mean("n1_error"))
+                # the rows' correlated fluctuations give the average a statistical error as well
+                sampling = {name: sampling_error(series["t"][window], series[name][window])
+                            for name in ("sigma_xy", "n1")}
                 summary.update({
                     "average_window": [t0, t1],
                     "relative_viscosity": float(mean("sigma_xy") / tau),
@@ -617,6 +621,11 @@ class Simulation:
                     "mean_n1": float(mean("n1")),
                     "mean_n1_error": _finite(n1_err),
                     "mean_n1_over_eta_gamma_dot": float(mean("n1") / tau),
+                    "relative_viscosity_sampling_error": _finite(sampling["sigma_xy"].error / abs(tau)),
+                    "mean_sigma_xy_sampling_error": _finite(sampling["sigma_xy"].error),
+                    "mean_n1_sampling_error": _finite(sampling["n1"].error),
+                    "sampling": {name: {k: _finite(v) if isinstance(v, float) else v for k, v in se.as_dict().items()}
+                                 for name, se in sampling.items()},
                     "area_fraction": float(sum(e.area for e in self.particles.shapes) / self.frame.area),
                     "error_estimate": "two-grid" if self.coarse is not None else "none",
                     "error_floors": dict(FLOOR),
@@ -632,6 +641,7 @@ class Simulation:
                         "mean_n1_polymer": float(mean("n1_polymer")),
                         "first_normal_stress_coefficient": float(mean("n1") / gdot ** 2),
                         "first_normal_stress_coefficient_error": _finite(n1_err / gdot ** 2),
+                        "first_normal_stress_coefficient_sampling_error": _finite(sampling["n1"].error / gdot ** 2),
                     })
             (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return self.comm.bcast(summary)
