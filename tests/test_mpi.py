@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -75,6 +76,8 @@ def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
     sliding-edge nodes interpolate across the ranks' partition); AB3 with its Heun start too."""
     case = tmp_path / "case.toml"
     text = TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8").replace("shear_rate = 2.0", "shear_rate = 1.3")
+    if fluid == "newtonian":  # enough rows (11) for summary.json's sampling errors
+        text = text.replace("t_end = 0.3", "t_end = 1.0")
     if fluid == "newtonian_ab3":
         assert "[time]\n" in text
         text = text.replace("[time]\n", '[time]\nscheme = "ab3"\n')
@@ -90,6 +93,11 @@ def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
         a, b = _series(tmp_path / "s" / name), _series(tmp_path / "p" / name)
         assert a.shape == b.shape and len(a) > 3
         assert np.allclose(a, b, rtol=1e-8, atol=1e-10, equal_nan=True), name  # (NaN: c_min_eigenvalue, Newtonian)
+    s, p = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("s", "p"))
+    for key in ("relative_viscosity", "mean_n1", "relative_viscosity_sampling_error", "mean_n1_sampling_error"):
+        if fluid == "newtonian":
+            assert s[key] is not None
+        assert (s[key] is None and p[key] is None) or p[key] == pytest.approx(s[key], rel=1e-6, abs=1e-10), key
 
 
 def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
