@@ -24,7 +24,6 @@ import time
 import tomllib
 from pathlib import Path
 
-import numpy as np
 
 from bpf.app.case import dumps
 from bpf.app.io import read_series, write_rows
