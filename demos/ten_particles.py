@@ -37,6 +37,7 @@ from bpf.core.frame import Frame  # noqa: E402
 from bpf.particles.shapes import Ellipse, jeffery_theta  # noqa: E402
 from bpf.particles.placement import random_configuration  # noqa: E402
 from bpf.app.plot import save, draw_configuration, load_run, plot_series, shear_rate_field  # noqa: E402
+from bpf.app.sampling import sampling_error  # noqa: E402
 
 SEED, MIN_GAP = 20051127, 0.02
 SHAPES = {"ellipses": (0.2, 0.05), "disks": (0.1, 0.1)}
@@ -111,7 +112,11 @@ def main() -> None:
             fig.colorbar(mesh, ax=ax, shrink=0.8, label=r"$\sqrt{2D:D}$")
         save(fig, root / "fig15_shear_rate.png")
     for name, run in runs.items():
-        print(f"{name:>9}: {len(run.bulk['t'])} steps, mean <sigma_xy> = {np.mean(run.bulk['sigma_xy']):.4f}")
+        b = run.bulk
+        se = sampling_error(b["t"], b["sigma_xy"])  # (bpf.app.sampling; the README's Accuracy section)
+        print(f"{name:>9}: {len(b['t'])} steps, mean <sigma_xy> = {np.mean(b['sigma_xy']):.4f} "
+              f"± {np.mean(b['sigma_xy_error']):.4f} (two-grid) ± {se.error:.4f} (sampling, "
+              f"{se.independent_samples:.1f} independent samples{'' if se.reliable else ', a lower bound'})")
     print(f"outputs and figures in {root}")
     sys.exit(0 if all(c == 0 for c in codes.values()) else 1)
 

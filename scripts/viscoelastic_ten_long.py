@@ -24,7 +24,6 @@ import time
 import tomllib
 from pathlib import Path
 
-
 from bpf.app.case import dumps
 from bpf.app.io import read_series, write_rows
 from bpf.app.sampling import sampling_error
