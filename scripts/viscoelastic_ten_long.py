@@ -7,7 +7,8 @@ two-grid one. This script continues each of the demo's ten-disk runs — the ver
 mesh, step and representation — from its last checkpoint (``bpf run --restart`` with a later
 ``t_end``) and reports, for the demo's window, the whole window [10, t_end] and its two
 halves, the means, the two-grid error bars and the sampling errors, with the number of
-independent samples (results/viscoelastic_ten_long.csv).
+independent samples (results/viscoelastic_ten_long.csv), and a figure of the series and of the
+configurations at the end (out/viscoelastic_long/fig_ve_long.png).
 
 Run:  docker/run python3 demos/viscoelastic.py        (first: the demo's runs)
       docker/run python3 scripts/viscoelastic_ten_long.py [--wi 0 0.5 1 2] [--t-end 46] [--workers 2] [--report]
@@ -23,6 +24,8 @@ import sys
 import time
 import tomllib
 from pathlib import Path
+
+import numpy as np
 
 from bpf.app.case import dumps
 from bpf.app.io import read_series, write_rows
@@ -104,6 +107,42 @@ def report(weissenberg: list[float]) -> list[dict]:
     return rows
 
 
+def figure(weissenberg: list[float]) -> Path | None:
+    """⟨σ_xy⟩(t) and N1(t) of the continued runs (their means over windows of 4, as steps) and
+    each run's configuration at its last row: out/viscoelastic_long/fig_ve_long.png."""
+    import matplotlib.pyplot as plt
+
+    from bpf.app.plot import draw_configuration, load_run, save
+
+    runs = {wi: load_run(ROOT / f"ten_disks_wi{wi:g}") for wi in weissenberg
+            if (ROOT / f"ten_disks_wi{wi:g}" / "bulk.csv").exists()}
+    if not runs:
+        return None
+    n = len(runs)
+    fig = plt.figure(figsize=(3.0 * max(n, 2), 6.4))
+    grid = fig.add_gridspec(2, 2 * n)  # the series in two halves, the configurations in n columns
+    series = [fig.add_subplot(grid[0, :n]), fig.add_subplot(grid[0, n:])]
+    for wi, run in runs.items():
+        t = run.bulk["t"]
+        for ax, column in zip(series, ("sigma_xy", "n1")):
+            (line,) = ax.plot(t, run.bulk[column], lw=0.4, alpha=0.5)
+            edges = np.arange(0.0, t[-1] + 1e-9, 4.0)
+            means = [window_mean(t, run.bulk[column], a, b) for a, b in zip(edges[:-1], edges[1:])]
+            ax.step(edges, means + means[-1:], where="post", color=line.get_color(), label=f"Wi = {wi:g}")
+    for ax, label in zip(series, (r"$\langle\sigma_{xy}\rangle$", r"$N_1$")):
+        ax.set_xlabel("t")
+        ax.set_ylabel(label)
+        ax.axvline(START, color="k", lw=0.5, ls=":")
+        ax.legend(fontsize="x-small")
+    for i, (wi, run) in enumerate(runs.items()):
+        ax = fig.add_subplot(grid[1, 2 * i: 2 * i + 2])
+        draw_configuration(ax, run, int(run.bulk["step"][-1]))
+        ax.set_title(f"Wi = {wi:g}, t = {run.bulk['t'][-1]:g}", fontsize="small")
+    fig.suptitle("Ten disks in Oldroyd-B (the demo's frame, continued): lines every row, steps the means over 4",
+                 fontsize="small")
+    return save(fig, ROOT / "fig_ve_long.png")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--wi", type=float, nargs="*", default=[0.0, 0.5, 1.0, 2.0])
@@ -120,6 +159,9 @@ def main() -> None:
     if rows:
         write_rows(Path("results/viscoelastic_ten_long.csv"), rows)
         print("results/viscoelastic_ten_long.csv")
+    path = figure(args.wi)
+    if path is not None:
+        print(path)
 
 
 if __name__ == "__main__":
