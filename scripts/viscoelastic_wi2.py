@@ -7,7 +7,8 @@ demo's mesh (one element at nx = 48) on every mesh, so that a finer mesh changes
 discretisation. Each run is one line of
 results/viscoelastic_wi2.csv: how far it got (t_end reached, or the time and the error of the
 stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ_xy⟩ and N1 at the
-last row and their means over the rows and over t ≤ 4, and the smallest gap seen; for each mesh
+last row and their means over the rows, over t ≤ 4 and over t ≥ 4 (with its sampling error), the
+median of c's smallest eigenvalue before and after t = 4, and the smallest gap seen; for each mesh
 and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 % and 5 %.
 
 Rows of runs not given this time stay in the CSV.
@@ -34,9 +35,25 @@ from viscoelastic import TEN_DISKS, case, conformation_trace, ten  # noqa: E402
 
 from bpf.app.batch import run_cases  # noqa: E402
 from bpf.app.io import read_series, write_rows  # noqa: E402
+from bpf.app.sampling import sampling_error  # noqa: E402
 
 T_END = 8.0
 REPRESENTATIONS = ("c", "log", "cG", "logG", "logI")
+
+
+def after_start_up(bulk: dict[str, np.ndarray], t0: float = 4.0) -> dict[str, float]:
+    """Means over t ∈ [t0, t_reached] with their sampling errors (bpf.app.sampling), and the
+    median over rows of c's smallest eigenvalue before and after t0 (NaN: too few rows)."""
+    late, early = bulk["t"] >= t0 - 1e-9, bulk["t"] <= t0 + 1e-9
+    out = {}
+    for column in ("sigma_xy", "n1"):
+        se = sampling_error(bulk["t"][late], bulk[column][late])
+        out[f"mean_{column}_4_end"] = float(np.mean(bulk[column][late])) if late.sum() > 1 else float("nan")
+        out[f"sampling_error_{column}_4_end"] = se.error
+    low = bulk.get("c_min_eigenvalue", np.full(len(bulk["t"]), np.nan))
+    out["median_c_min_0_4"] = float(np.median(low[early]))
+    out["median_c_min_4_end"] = float(np.median(low[late])) if late.sum() > 1 else float("nan")
+    return out
 
 
 def main() -> None:
@@ -82,14 +99,15 @@ def main() -> None:
                      "mean_sigma_xy": float(np.mean(bulk["sigma_xy"])), "mean_n1": float(np.mean(bulk["n1"])),
                      "min_gap": float(np.min(bulk["min_gap"])),
                      "mean_sigma_xy_0_4": float(np.mean(bulk["sigma_xy"][bulk["t"] <= 4 + 1e-9])),
-                     "mean_n1_0_4": float(np.mean(bulk["n1"][bulk["t"] <= 4 + 1e-9]))})
+                     "mean_n1_0_4": float(np.mean(bulk["n1"][bulk["t"] <= 4 + 1e-9])),
+                     **after_start_up(bulk)})
         print(rows[-1], flush=True)
     out = Path("results/viscoelastic_wi2.csv")
     if out.exists():  # keep the rows of runs not given this time (one CSV for every run made)
         with out.open(newline="") as f:
             kept = [r for r in csv.DictReader(f) if r["run"] not in codes]
-        if kept and set(kept[0]) == set(rows[0]):
-            rows = kept + rows
+        if kept and set(kept[0]) <= set(rows[0]):  # rows written before a column was added: blank there
+            rows = [{k: r.get(k, "") for k in rows[0]} for r in kept] + rows
     print(f"wrote {write_rows(out, rows)}")
     for name in codes:  # when the two representations part (same mesh and step, both finished)
         base, _, rep = name.rpartition("_")
