@@ -156,8 +156,10 @@ def main() -> None:
             inside = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
             sxy, n1 = (sampling_error(t[inside], b[k][inside]) for k in ("sigma_xy", "n1"))
             row.update({"relative_viscosity_sampling_error": sxy.error / abs(tau), "psi1_sampling_error": n1.error / gdot2,
-                        "independent_samples": min(sxy.independent_samples, n1.independent_samples),
-                        "sampling_reliable": sxy.reliable and n1.reliable})
+                        # reliable = false: the window is too short to measure the correlation time
+                        "relative_viscosity_sampling_reliable": sxy.reliable, "psi1_sampling_reliable": n1.reliable,
+                        "independent_samples_sigma_xy": sxy.independent_samples,
+                        "independent_samples_n1": n1.independent_samples})
             if group == "disk":
                 p = run.particles[0]
                 row["omega"] = window_mean(p["t"], p["omega"], t0, t1)
