@@ -6,10 +6,11 @@ demos/single_particle.py (the disk r = 0.15 and the a_s = 4 ellipse at the centr
 frame, γ̇ = 1) and of demos/ten_particles.py (ten disks r = 0.1, φ = 31.4 %, the same random
 configuration, short-range repulsion). Every run starts from rest (c = I) and carries bpf's
 two-grid error bars (each mesh evolves its own conformation); each average also gets its
-sampling error (bpf.app.sampling), which the fluctuating ten-disk frame needs. The ten-disk frame at Wi ≥ 1
-evolves log c with half the time step: at Wi = 2 and the demo's Δt = 0.025 evolving c diverges at
-t ≈ 7.2 and the log-conformation fails at t ≈ 6.6, at Δt = 0.0125 evolving c fails at t ≈ 8.6; at
-Wi = 1 evolving c loses positive definiteness at t ≈ 0.5 and diverges at t ≈ 16.5 (README).
+sampling error (bpf.app.sampling), which the fluctuating ten-disk frame needs. The ten-disk
+frame at Wi ≥ 1 evolves log c with half the time step: at Wi = 2 and the demo's Δt = 0.025
+evolving c diverges at t ≈ 7.2 and the log-conformation fails at t ≈ 6.6, at Δt = 0.0125
+evolving c fails at t ≈ 8.6; at Wi = 1 evolving c loses positive definiteness at t ≈ 0.5 and
+diverges at t ≈ 16.5 (README).
 
 Run:  docker/run python3 demos/viscoelastic.py [--quick] [--plot-only] [--reuse] [--nx 48]
 Writes out/viscoelastic[_quick]/<case>/, the figures fig_ve_single.png (ω, Θ, ⟨σ_xy⟩, N1 against t),
