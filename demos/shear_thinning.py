@@ -25,6 +25,7 @@ import numpy as np
 import matplotlib.pyplot as plt  # noqa: E402
 
 from bpf.app.batch import demo_parser, run_cases  # noqa: E402
+from bpf.app.sampling import sampling_error  # noqa: E402
 from bpf.particles.correction import period_error, window_mean  # noqa: E402
 from bpf.fluids import fluid_from_parameters  # noqa: E402
 from bpf.core.frame import Frame  # noqa: E402
@@ -127,8 +128,10 @@ def main() -> None:
             t, s, e = run.bulk["t"], run.bulk["sigma_xy"] / tau, run.bulk["sigma_xy_error"] / abs(tau)
             (line,) = ax.plot(t, s, style, label=f"{sname.replace('_', ' ')}, {fname}")
             ax.fill_between(t, s - e, s + e, color=line.get_color(), alpha=0.25, lw=0)
+            # the ten particles' stress fluctuates: its average also has a sampling error (bpf.app.sampling)
             rows.append({"case": f"{sname}_{fname}", "quantity": "relative_viscosity",
-                         "value": window_mean(t, s, t[0], t[-1]), "error": window_mean(t, e, t[0], t[-1])})
+                         "value": window_mean(t, s, t[0], t[-1]), "error": window_mean(t, e, t[0], t[-1]),
+                         "sampling_error": sampling_error(t, s).error})
             rows.append({"case": f"{sname}_{fname}", "quantity": "mean_fluid_iterations",
                          "value": float(np.mean(run.bulk["fluid_iterations"])), "error": 0.0})
     ax.set_xlabel("t"); ax.set_ylabel(r"$\langle\sigma_{xy}\rangle / (\eta(\dot\gamma)\dot\gamma)$")
@@ -136,11 +139,12 @@ def main() -> None:
     save(fig, root / "fig_st_ten.png")
 
     with open(root / "shear_thinning_summary.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["case", "quantity", "value", "error"])
+        w = csv.DictWriter(f, fieldnames=["case", "quantity", "value", "error", "sampling_error"])
         w.writeheader()
         w.writerows(rows)
     for r in rows:
-        print(f"{r['case']:>24} {r['quantity']:>22}: {r['value']:.5g} ± {r['error']:.2g}")
+        sampling = f" (sampling {r['sampling_error']:.2g})" if "sampling_error" in r else ""
+        print(f"{r['case']:>24} {r['quantity']:>22}: {r['value']:.5g} ± {r['error']:.2g}{sampling}")
     print(f"outputs and figures in {root}")
     sys.exit(0 if all(c == 0 for c in codes.values()) else 1)
 
