@@ -52,7 +52,7 @@ def extend(wi: float, t_end: float) -> tuple[str, Path, list[str]] | None:
     t = read_series(folder / "bulk.csv")["t"]
     if t[-1] >= t_end - 1e-9:
         return None
-    return name, folder, [sys.executable, "-m", "bpf", "run", "--restart", str(folder), "--quiet"]
+    return name, folder, [sys.executable, "-m", "bpf", "run", "--restart", str(folder)]  # progress: extend.log
 
 
 def run_all(jobs: list[tuple[str, Path, list[str]]], workers: int) -> None:
@@ -64,7 +64,7 @@ def run_all(jobs: list[tuple[str, Path, list[str]]], workers: int) -> None:
             name, folder, cmd = jobs.pop(0)
             log = open(folder / "extend.log", "a")
             running[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
-            print(f"started {name}", flush=True)
+            print(f"started {name} (progress in {folder / 'extend.log'})", flush=True)
         time.sleep(1.0)
         for name, proc in list(running.items()):
             if proc.poll() is not None:
