@@ -154,8 +154,7 @@ def main() -> None:
                    "fluid_psi1": 2 * 0.5 * wi}
             # the sampling error of the window's average (bpf.app.sampling): the ten disks' stress
             # fluctuates as they rearrange, so the window holds only a few independent samples
-            inside = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
-            sxy, n1 = (sampling_error(t[inside], b[k][inside]) for k in ("sigma_xy", "n1"))
+            sxy, n1 = (sampling_error(t, b[k], t0, t1) for k in ("sigma_xy", "n1"))
             row.update({"relative_viscosity_sampling_error": sxy.error / abs(tau), "psi1_sampling_error": n1.error / gdot2,
                         # reliable = false: the window is too short to measure the correlation time
                         "relative_viscosity_sampling_reliable": sxy.reliable, "psi1_sampling_reliable": n1.reliable,

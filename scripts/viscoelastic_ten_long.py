@@ -89,10 +89,9 @@ def report(weissenberg: list[float]) -> list[dict]:
         t = b["t"]
         stopped = (folder / "stopped.txt").read_text().strip() if (folder / "stopped.txt").exists() else ""
         for t0, t1 in windows(float(t[-1])):
-            inside = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
             row = {"wi": wi, "t0": t0, "t1": t1, "stopped": stopped}
             for key, column in (("eta_r", "sigma_xy"), ("psi1", "n1")):
-                se = sampling_error(t[inside], b[column][inside])
+                se = sampling_error(t, b[column], t0, t1)
                 # η0 γ̇ = 1 and γ̇ = 1 in the demo's frame: η_r = ⟨σ_xy⟩, Ψ1 = ⟨N1⟩
                 row.update({key: window_mean(t, b[column], t0, t1),
                             f"{key}_error": window_mean(t, b[f"{column}_error"], t0, t1),

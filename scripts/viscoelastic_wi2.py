@@ -47,7 +47,7 @@ def after_start_up(bulk: dict[str, np.ndarray], t0: float = 4.0) -> dict[str, fl
     late, early = bulk["t"] >= t0 - 1e-9, bulk["t"] <= t0 + 1e-9
     out = {}
     for column in ("sigma_xy", "n1"):
-        se = sampling_error(bulk["t"][late], bulk[column][late])
+        se = sampling_error(bulk["t"], bulk[column], t0)
         out[f"mean_{column}_4_end"] = float(np.mean(bulk[column][late])) if late.sum() > 1 else float("nan")
         out[f"sampling_error_{column}_4_end"] = se.error
     low = bulk.get("c_min_eigenvalue", np.full(len(bulk["t"]), np.nan))

@@ -96,3 +96,13 @@ def test_the_cli_line_names_a_lower_bound():
     assert "lower bound" in line
     summary["sampling"]["sigma_xy"]["reliable"] = True
     assert "lower bound" not in sampling_line(summary)
+
+
+def test_a_window_selects_its_rows():
+    """sampling_error(t, x, t0, t1) is that of the rows with t0 ≤ t ≤ t1, as window_mean's window."""
+    t = 0.1 * np.arange(200)
+    x = ar1(0.8, 200, np.random.default_rng(5))[0]
+    inside = (t >= 4.0 - 1e-9) & (t <= 15.0 + 1e-9)
+    assert sampling_error(t, x, 4.0, 15.0) == sampling_error(t[inside], x[inside])
+    assert sampling_error(t, x, 4.0) == sampling_error(t[t >= 4.0 - 1e-9], x[t >= 4.0 - 1e-9])
+    assert sampling_error(t, x, 4.0, 15.0) != sampling_error(t, x)

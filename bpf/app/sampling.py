@@ -65,11 +65,16 @@ def uniform_rows(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, float]:
     return np.interp(np.linspace(t[0], t[-1], len(t)), t, x), dt
 
 
-def sampling_error(t: np.ndarray, x: np.ndarray, window_constant: float = WINDOW_CONSTANT) -> SamplingError:
-    """The sampling error (S) of the mean of the rows ``x`` at instants ``t`` (increasing)."""
+def sampling_error(t: np.ndarray, x: np.ndarray, t0: float | None = None, t1: float | None = None,
+                   window_constant: float = WINDOW_CONSTANT) -> SamplingError:
+    """The sampling error (S) of the mean of the rows ``x`` at instants ``t`` (increasing), of
+    the rows with t0 ≤ t ≤ t1 (to 1e-9) when a window is given (as window_mean's)."""
     t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
     if t.shape != x.shape or t.ndim != 1:
         raise ValueError(f"sampling_error needs two series of one length, got shapes {t.shape} and {x.shape}")
+    if t0 is not None or t1 is not None:
+        inside = (t >= (t[0] if t0 is None else t0) - 1e-9) & (t <= (t[-1] if t1 is None else t1) + 1e-9)
+        t, x = t[inside], x[inside]
     n = len(x)
     if n < 8:
         return SamplingError(float("nan"), float("nan"), float("nan"), float("nan"), False)
