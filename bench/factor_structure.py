@@ -18,19 +18,27 @@ analyses and factorises, each fresh:
   the multipliers would be recovered from the slaves' momentum rows), which would pay only if
   they factorised with fewer flops than the step matrix;
 - the plain and the step matrix renumbered (``--numberings``): PETSc's RCM, nested dissection
-  and QMD orderings and a random permutation as the input numbering MUMPS then orders.
+  and QMD orderings and a random permutation as the input numbering MUMPS then orders;
+- the orderings themselves (``--orderings``), for the plain matrix, the empty frame and the step
+  matrix: LDLᵀ with PORD (bpf's) and with AMD, LU with PORD, and LU with METIS's nested
+  dissection (Debian's libmetis5, called through ctypes; the gauge and rigid-body rows, which are
+  dense, left out of its graph and ordered last; and, for the step matrix, with each ring row
+  numbered right after its element's velocity dofs), handed to MUMPS as PERM_IN by PETSc's LU path
+  (the matrix renumbered by METIS's permutation, PETSc's ``natural`` ordering). PETSc's Cholesky
+  path ignores an ordering, so LDLᵀ cannot take one; fresh − numeric is the analysis.
 Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact, the
 residual is that of a solve with a random right-hand side; the seconds are one run each on a
 shared machine. Appends to bench/results_factor_structure.csv.
 
 Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 10]
-                                                  [--structure-only | --reformulations | --numberings]
+                                   [--structure-only | --reformulations | --numberings | --orderings]
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import ctypes
 import sys
 import time
 from pathlib import Path
@@ -48,12 +56,16 @@ from bpf.core.system import MumpsOptions, MumpsSolver, SolverError  # noqa: E402
 CSV = Path(__file__).resolve().parent / "results_factor_structure.csv"
 
 
-def factorise(A: PETSc.Mat, icntl: dict[int, int], cntl: dict[int, float]) -> dict:
-    """bpf's MumpsSolver (LDLᵀ) on A with these ICNTL and CNTL overrides: a fresh analysis and
-    factorisation, then one numeric refactorisation, each with a solve of a random right-hand
-    side (its relative residual is reported)."""
-    solver = MumpsSolver(COMM, MumpsOptions(icntl=tuple(icntl.items()), cntl=tuple(cntl.items())))
+def factorise(A: PETSc.Mat, icntl: dict[int, int], cntl: dict[int, float], symmetric: bool = True,
+              petsc_ordering: str | None = None) -> dict:
+    """bpf's MumpsSolver (LDLᵀ, or LU) on A with these ICNTL and CNTL overrides: a fresh analysis
+    and factorisation, then one numeric refactorisation, each with a solve of a random right-hand
+    side (its relative residual is reported). ``petsc_ordering``: LU only, PETSc's ordering of
+    that name passed to MUMPS as PERM_IN (ICNTL(7) = 1)."""
+    solver = MumpsSolver(COMM, MumpsOptions(symmetric=symmetric, icntl=tuple(icntl.items()), cntl=tuple(cntl.items())))
     solver.set_operator(A)
+    if petsc_ordering is not None:
+        solver.ksp.getPC().setFactorOrdering(petsc_ordering)
     b, x = A.createVecLeft(), A.createVecRight()
     b.setRandom(PETSc.Random().create(COMM))
     fresh: dict[str, float] = {}
@@ -84,6 +96,12 @@ def submatrix(A: PETSc.Mat, fields: dict[str, np.ndarray], keep: list[str]) -> P
     rows = np.sort(np.concatenate([fields[n] for n in keep])).astype(PETSc.IntType)
     iset = PETSc.IS().createGeneral(rows, comm=COMM)
     return A.createSubMatrix(iset, iset)
+
+
+def sub_fields(fields: dict[str, np.ndarray], keep: list[str]) -> dict[str, np.ndarray]:
+    """The rows of each kept field within ``submatrix(A, fields, keep)``."""
+    rows = np.sort(np.concatenate([fields[n] for n in keep]))
+    return {n: np.searchsorted(rows, fields[n]) for n in keep}
 
 
 def regularised(A: PETSc.Mat, fields: dict[str, np.ndarray], eps: float) -> PETSc.Mat:
@@ -160,6 +178,44 @@ def renumbered(A: PETSc.Mat, numbering: str) -> PETSc.Mat:
     return A if numbering == "natural" else A.permute(rows, rows)
 
 
+def metis_numbered(A: PETSc.Mat, fields: dict[str, np.ndarray], last: tuple[str, ...] = ("gauge", "rigid"),
+                   ring_aware: bool = False) -> PETSc.Mat:
+    """A symmetrically renumbered by METIS_NodeND (libmetis5, 32-bit indices, default options) of
+    the graph of A + Aᵀ without the rows of ``last`` (dense: a gauge row, a particle's rigid-body
+    row), which are numbered last. ``ring_aware``: the ring rows are left out of METIS's graph too,
+    and each is numbered right after the last of its neighbours (its element's velocity dofs)."""
+    import scipy.sparse as sp
+
+    ai, aj, av = A.getValuesCSR()
+    S = sp.csr_matrix((av, aj, ai), shape=A.getSize())
+    n = S.shape[0]
+    tail = np.concatenate([np.asarray(fields[k], np.int64) for k in last if k in fields] + [np.zeros(0, np.int64)])
+    ring = np.asarray(fields["ring"], np.int64) if ring_aware else np.zeros(0, np.int64)
+    head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
+    G = S[head][:, head]
+    G = (abs(G) + abs(G.T)).tocsr()
+    G.setdiag(0.0)
+    G.eliminate_zeros()
+    G.sort_indices()
+    xadj, adjncy = G.indptr.astype(np.int32), G.indices.astype(np.int32)
+    nv = np.array([len(head)], dtype=np.int32)
+    perm, iperm = np.zeros(len(head), np.int32), np.zeros(len(head), np.int32)
+    ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, perm, iperm)]
+    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], None, None, ptr[3], ptr[4])
+    if status != 1:  # METIS_OK
+        raise RuntimeError(f"METIS_NodeND returned {status}")
+    order = head[perm]
+    if len(ring):
+        position = np.full(n, -1)
+        position[order] = np.arange(len(order))
+        R = S[ring].tocsr()
+        after = np.maximum.reduceat(position[R.indices], R.indptr[:-1])  # each ring row's last neighbour
+        rank = np.concatenate([np.arange(len(order), dtype=float), after + 0.5])
+        order = np.concatenate([order, ring])[np.argsort(rank, kind="stable")]
+    order = np.concatenate([order, tail])  # new position i holds old row order[i]
+    return serial_aij(S[order][:, order])
+
+
 def first_step(name: str, lookahead: int = 10) -> tuple[Simulation, PETSc.Mat, dict[str, np.ndarray], PETSc.Mat]:
     """A bench configuration's first step solved (no two-grid estimate): the simulation, its
     assembled step matrix with the row indices of each field, and the plain periodic matrix of
@@ -185,6 +241,9 @@ def main() -> None:
                     help="only the step matrix and its regularised, penalty and eliminated forms")
     ap.add_argument("--numberings", action="store_true",
                     help="only the plain and step matrices, each renumbered (PETSc's RCM, ND, QMD, random)")
+    ap.add_argument("--orderings", action="store_true",
+                    help="only the plain, empty-frame and step matrices: LDLᵀ with PORD and AMD, LU with PORD "
+                         "and with METIS's nested dissection")
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("factor_structure.py is serial (the plain reference is assembled on one process)")
@@ -205,6 +264,17 @@ def main() -> None:
             runs = [(f"{label}, {numbering} numbering", renumbered(M, numbering), {}, {})
                     for label, M, _, _ in (runs[0], runs[-1])
                     for numbering in ("natural", "rcm", "nd", "qmd", "random")]
+        elif args.orderings:
+            empty = [n for n in names if n not in ("ring", "rigid")]
+            own = {runs[0][0]: {}, runs[1][0]: sub_fields(fields, empty), runs[3][0]: fields}  # each matrix's rows
+            lu_metis = {"symmetric": False, "petsc_ordering": "natural"}
+            runs = [(f"{label}, {how}", metis_numbered(M, own[label]) if "METIS" in how else M, icntl, {}, extra)
+                    for label, M, _, _ in (runs[0], runs[1], runs[3])
+                    for how, icntl, extra in (("LDLᵀ, PORD", {}, {}), ("LDLᵀ, AMD", {7: 0}, {}),
+                                              ("LU, PORD", {}, {"symmetric": False}),
+                                              ("LU, METIS ND (PERM_IN)", {}, lu_metis))]
+            runs += [(f"{runs[-1][0]}, ring rows after their neighbours", metis_numbered(A, fields, ring_aware=True),
+                      {}, {}, lu_metis)]
         elif not args.structure_only:
             runs += [(f"step matrix, ICNTL(12) = {i12}, ICNTL(6) = {i6}", A, {12: i12, 6: i6}, {})
                      for i6 in (1, 2, 3, 4, 5) for i12 in (2, 3)]
@@ -217,8 +287,8 @@ def main() -> None:
                                     "delayed_pivots", "residual", "fresh_s", "numeric_s", "error"])
             if new:
                 w.writeheader()
-            for label, M, icntl, cntl in runs:
-                r = factorise(M, icntl, cntl)
+            for label, M, icntl, cntl, *extra in runs:
+                r = factorise(M, icntl, cntl, **(extra[0] if extra else {}))
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "lookahead": args.lookahead, "matrix": label,
                        "unknowns": M.getSize()[0], **r}
                 w.writerow({k: row.get(k, "") for k in w.fieldnames})
