@@ -7,7 +7,10 @@ to AIJ, MUMPS analysis, factorisation and solve (PETSc log events), and the rest
 very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation + solve) and
 reports the ratio full step / bare MUMPS. As the limit reference it also factorises, fresh and with the
 same settings, the plain periodic Stokes matrix of the same mesh (bench/plain_periodic.py;
-serial; the median of three fresh factorisations, and their spread) and reports step / plain, and the numeric factorisation's GFlop/s (MUMPS RINFOG(3))
+serial; the median of three fresh factorisations, and their spread) and reports step / plain; the same
+matrix is also factorised with MUMPS's AMD ordering, whose analysis is several times cheaper than
+PORD's and which for this matrix fills less (bench/factor_structure.py --orderings), and
+step / best plain is the step against the faster of the two. And the numeric factorisation's GFlop/s (MUMPS RINFOG(3))
 against a dgemm measured in the same run. With the two-grid error estimate ([accuracy] two_grid,
 the default) a step includes the half-resolution solve, timed separately (coarse_solve_s);
 ``--two-grid both`` runs each configuration without and with it. Peak memory is the maximum
@@ -264,7 +267,7 @@ def main() -> None:
         schemes = ("paper", "default") if args.scheme == "both" else (args.scheme,)
         # the limit reference: a fresh factorisation of the plain periodic Stokes matrix of this mesh
         plain = {"plain_periodic_s": float("nan"), "plain_periodic_spread_s": float("nan"), "plain_periodic_unknowns": 0,
-                 "plain_periodic_factor_entries": 0}
+                 "plain_periodic_factor_entries": 0, "plain_periodic_amd_s": float("nan")}
         if COMM.size == 1:
             frame = Frame(size, size, 1.0, 1.0)
             opts = MumpsOptions(ordering=ORDERINGS[args.ordering], blr_tolerance=args.blr, **EXPERT)
@@ -274,11 +277,17 @@ def main() -> None:
             plain.update(runs[0], plain_periodic_s=float(np.median(seconds)),
                          plain_periodic_spread_s=float(np.ptp(seconds)))
             plain.pop("plain_periodic_residual")
+            # the same with AMD (ICNTL(7) = 0): for the plain matrix the faster fresh factorisation
+            amd = replace(opts, ordering=0)
+            plain["plain_periodic_amd_s"] = float(np.median([plain_periodic_factorisation(frame, nx, nx, amd)["plain_periodic_s"]
+                                                             for _ in range(3)]))
+        best_plain = min(plain["plain_periodic_s"], plain["plain_periodic_amd_s"])
         for scheme, reuse, two_grid in [(s, r, g) for s in schemes for g in choices[args.two_grid] for r in choices[args.reuse]]:
             results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid, scheme))
             results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, lookahead=args.lookahead, blas=blas, dgemm_gflops=gflops,
                                symmetric=EXPERT["symmetric"], icntl=" ".join(args.icntl), cntl=" ".join(args.cntl))
-            results[-1].update(plain, step_over_plain=results[-1]["step_s"] / plain["plain_periodic_s"])
+            results[-1].update(plain, step_over_plain=results[-1]["step_s"] / plain["plain_periodic_s"],
+                               step_over_best_plain=results[-1]["step_s"] / best_plain)
             cli = cli_step(name, nx, parts, size, args.steps, scheme) if args.cli else float("nan")
             results[-1].update(cli_step_s=cli, cli_over_bench=cli / results[-1]["step_s"],
                                cli_over_plain=cli / plain["plain_periodic_s"])
@@ -289,6 +298,7 @@ def main() -> None:
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} plain={r['plain_periodic_s']:.3f}(±{r['plain_periodic_spread_s'] / 2:.3f}) step/plain={r['step_over_plain']:.2f} "
+                      f"plain_amd={r['plain_periodic_amd_s']:.3f} step/best_plain={r['step_over_best_plain']:.2f} "
                       f"cli={r['cli_step_s']:.3f}s cli/step={r['cli_over_bench']:.3f} cli/plain={r['cli_over_plain']:.2f} "
                       f"reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} factor={r['factor_gflops']:.1f}GFlop/s (dgemm {gflops:.0f}) "
