@@ -60,8 +60,9 @@ def case(wi: float, particles: list[dict], nx: int, dt: float, t_end: float, che
             "particle": particles}
 
 
-def ten(axes) -> list[dict]:
-    X, theta = random_configuration(Frame(1.0, 1.0, 1.0, 1.0), [Ellipse(*axes)] * 10, SEED, MIN_GAP)
+def ten(axes, seed: int = SEED) -> list[dict]:
+    """Ten particles of these semi-axes in the unit frame, placed at random (``seed``; the demo's by default)."""
+    X, theta = random_configuration(Frame(1.0, 1.0, 1.0, 1.0), [Ellipse(*axes)] * 10, seed, MIN_GAP)
     return [{"center": [float(x), float(y)], "semi_axes": list(axes), "theta": float(t)} for (x, y), t in zip(X, theta)]
 
 

@@ -14,17 +14,21 @@ and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 %
 Rows of runs not given this time stay in the CSV.
 
 Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--wi 2] [--t-end 8]
-                                                   [--workers 2] [--report]
+                                                   [--seeds S ...] [--workers 2] [--report]
       (default runs: 48:0.0125:log 48:0.0125:c; rep is c or log, with a trailing G (cG, logG) for
       the constitutive equation with DEVSS-G's projected gradient, solver.projected_gradient, and
       logI for the log-conformation with its relaxation implicit, solver.implicit_relaxation; another
-      --wi or --t-end prefixes the run's name with wi<Wi>_t<t_end>_)
+      --wi or --t-end prefixes the run's name with wi<Wi>_t<t_end>_; --seeds runs each also on the
+      ten disks placed with those seeds of bpf.particles.placement.random_configuration instead of
+      the demo's configuration, suffixing the name with _seed<S>, and prints the representations'
+      gap over t ≥ 4 for each configuration and their mean with its standard error)
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import re
 import sys
 from pathlib import Path
 
@@ -62,6 +66,8 @@ def main() -> None:
     ap.add_argument("--wi", type=float, default=2.0, help="Weissenberg number λγ̇ (default 2)")
     ap.add_argument("--t-end", type=float, default=T_END, help=f"final time (default {T_END:g})")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", nargs="*", type=int, default=[],
+                    help="also run each on the ten disks placed with these seeds (other configurations)")
     ap.add_argument("--report", action="store_true", help="only tabulate the runs already in out/viscoelastic_wi2")
     args = ap.parse_args()
     root = Path("out/viscoelastic_wi2")
@@ -71,13 +77,15 @@ def main() -> None:
         nx, dt, rep = spec.split(":")
         if rep not in REPRESENTATIONS:
             ap.error(f"--runs {spec}: the representation must be one of {', '.join(REPRESENTATIONS)}")
-        c = case(args.wi, ten(TEN_DISKS), int(nx), float(dt), args.t_end, 20, log=rep.startswith("log"))
-        c["solver"]["projected_gradient"] = rep.endswith("G")
-        c["solver"]["implicit_relaxation"] = rep == "logI"
-        c["accuracy"] = {"two_grid": False}
-        # the same physical repulsion range on every mesh: the demo's one element at nx = 48
-        c["repulsion"]["range"] = int(nx) / 48
-        cases[f"{prefix}nx{nx}_dt{dt}_{rep}"] = c
+        for seed in [None] + args.seeds:
+            particles = ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed)
+            c = case(args.wi, particles, int(nx), float(dt), args.t_end, 20, log=rep.startswith("log"))
+            c["solver"]["projected_gradient"] = rep.endswith("G")
+            c["solver"]["implicit_relaxation"] = rep == "logI"
+            c["accuracy"] = {"two_grid": False}
+            # the same physical repulsion range on every mesh: the demo's one element at nx = 48
+            c["repulsion"]["range"] = int(nx) / 48
+            cases[f"{prefix}nx{nx}_dt{dt}_{rep}" + ("" if seed is None else f"_seed{seed}")] = c
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
     rows, series = [], {}
@@ -109,20 +117,35 @@ def main() -> None:
         if kept and set(kept[0]) <= set(rows[0]):  # rows written before a column was added: blank there
             rows = [{k: r.get(k, "") for k in rows[0]} for r in kept] + rows
     print(f"wrote {write_rows(out, rows)}")
-    for name in codes:  # when the two representations part (same mesh and step, both finished)
-        base, _, rep = name.rpartition("_")
+    gaps: dict[str, list[tuple[str, float, float]]] = {}  # base: (configuration, gap of ⟨σ_xy⟩, of N1) over t ≥ 4
+    for name in codes:  # when the two representations part (same mesh, step and configuration, both finished)
+        stem, seed = re.fullmatch(r"(.*?)(_seed\d+)?", name).groups()
+        base, _, rep = stem.rpartition("_")
         # c against log c (cG against logG), and c against logI too
         others = {"c": ("log", "logI"), "cG": ("logG",)}.get(rep, ())
-        for other in (f"{base}_{o}" for o in others):
+        for other in (f"{base}_{o}{seed or ''}" for o in others):
             if other not in codes or not codes[name] == codes[other] == 0:
                 continue
             a, b = series[name], series[other]
             n = min(len(a["t"]), len(b["t"]))
             gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
             parted = [f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05) if np.any(gap > tol)]
-            print(f"{base} ({rep}): ⟨σ_xy⟩ of c and {other.rpartition('_')[2]} "
+            print(f"{base}{seed or ''} ({rep}): ⟨σ_xy⟩ of c and {other.rpartition('_')[2]} "
                   + (f"first differ by {', '.join(parted)}" if parted else "stay within 1 % of each other"))
-
+            mine = {r["run"]: r for r in rows}
+            late = [(mine[name][f"mean_{q}_4_end"] - mine[other][f"mean_{q}_4_end"]) / mine[name][f"mean_{q}_4_end"]
+                    for q in ("sigma_xy", "n1")]
+            if other.rpartition("_")[2].startswith("log") and np.all(np.isfinite(late)):
+                gaps.setdefault(f"{base} ({rep} − {other.rpartition('_')[2].split('_')[0]})", []).append(
+                    ((seed or "_demo")[1:], *late))
+    for pair, found in gaps.items():  # the gap beyond the start-up over the configurations
+        if len(found) < 2:
+            continue
+        g = np.array([f[1:] for f in found])
+        se = g.std(axis=0, ddof=1) / np.sqrt(len(g))
+        print(f"{pair}, t ≥ 4, relative to c: " + "; ".join(f"{who} {s:+.1%} / {n:+.1%}" for who, s, n in found)
+              + f"; mean over {len(g)} configurations ⟨σ_xy⟩ {g[:, 0].mean():+.1%} ± {se[0]:.1%}, "
+              f"N1 {g[:, 1].mean():+.1%} ± {se[1]:.1%} (standard errors)")
 
 if __name__ == "__main__":
     main()
