@@ -123,21 +123,21 @@ def main() -> None:
         base, _, rep = stem.rpartition("_")
         # c against log c (cG against logG), and c against logI too
         others = {"c": ("log", "logI"), "cG": ("logG",)}.get(rep, ())
-        for other in (f"{base}_{o}{seed or ''}" for o in others):
+        for other_rep in others:
+            other = f"{base}_{other_rep}{seed or ''}"
             if other not in codes or not codes[name] == codes[other] == 0:
                 continue
             a, b = series[name], series[other]
             n = min(len(a["t"]), len(b["t"]))
             gap = np.abs(a["sigma_xy"][:n] - b["sigma_xy"][:n]) / np.abs(a["sigma_xy"][:n])
             parted = [f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05) if np.any(gap > tol)]
-            print(f"{base}{seed or ''} ({rep}): ⟨σ_xy⟩ of c and {other.rpartition('_')[2]} "
+            print(f"{base}{seed or ''} ({rep}): ⟨σ_xy⟩ of c and {other_rep} "
                   + (f"first differ by {', '.join(parted)}" if parted else "stay within 1 % of each other"))
             mine = {r["run"]: r for r in rows}
             late = [(mine[name][f"mean_{q}_4_end"] - mine[other][f"mean_{q}_4_end"]) / mine[name][f"mean_{q}_4_end"]
                     for q in ("sigma_xy", "n1")]
-            if other.rpartition("_")[2].startswith("log") and np.all(np.isfinite(late)):
-                gaps.setdefault(f"{base} ({rep} − {other.rpartition('_')[2].split('_')[0]})", []).append(
-                    ((seed or "_demo")[1:], *late))
+            if np.all(np.isfinite(late)):
+                gaps.setdefault(f"{base} ({rep} − {other_rep})", []).append(((seed or "_demo")[1:], *late))
     for pair, found in gaps.items():  # the gap beyond the start-up over the configurations
         if len(found) < 2:
             continue
