@@ -118,6 +118,7 @@ def main() -> None:
             rows = [{k: r.get(k, "") for k in rows[0]} for r in kept] + rows
     print(f"wrote {write_rows(out, rows)}")
     gaps: dict[str, list[tuple[str, float, float]]] = {}  # base: (configuration, gap of ⟨σ_xy⟩, of N1) over t ≥ 4
+    mine = {r["run"]: r for r in rows if r["run"] in codes}  # this time's rows (numbers, not the CSV's strings)
     for name in codes:  # when the two representations part (same mesh, step and configuration, both finished)
         stem, seed = re.fullmatch(r"(.*?)(_seed\d+)?", name).groups()
         base, _, rep = stem.rpartition("_")
@@ -133,7 +134,6 @@ def main() -> None:
             parted = [f"{tol:.0%} at t = {a['t'][np.argmax(gap > tol)]:.2f}" for tol in (0.01, 0.05) if np.any(gap > tol)]
             print(f"{base}{seed or ''} ({rep}): ⟨σ_xy⟩ of c and {other_rep} "
                   + (f"first differ by {', '.join(parted)}" if parted else "stay within 1 % of each other"))
-            mine = {r["run"]: r for r in rows}
             late = [(mine[name][f"mean_{q}_4_end"] - mine[other][f"mean_{q}_4_end"]) / mine[name][f"mean_{q}_4_end"]
                     for q in ("sigma_xy", "n1")]
             if np.all(np.isfinite(late)):
@@ -146,6 +146,7 @@ def main() -> None:
         print(f"{pair}, t ≥ 4, relative to c: " + "; ".join(f"{who} {s:+.1%} / {n:+.1%}" for who, s, n in found)
               + f"; mean over {len(g)} configurations ⟨σ_xy⟩ {g[:, 0].mean():+.1%} ± {se[0]:.1%}, "
               f"N1 {g[:, 1].mean():+.1%} ± {se[1]:.1%} (standard errors)")
+
 
 if __name__ == "__main__":
     main()
