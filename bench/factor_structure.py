@@ -44,6 +44,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -92,6 +93,13 @@ def factorise(A: PETSc.Mat, icntl: dict[int, int], cntl: dict[int, float], symme
     return out
 
 
+def as_scipy(A: PETSc.Mat) -> sp.csr_matrix:
+    """The serial AIJ matrix A as scipy CSR, A kept (bpf.verification.reference.petsc_to_scipy
+    destroys it)."""
+    ai, aj, av = A.getValuesCSR()
+    return sp.csr_matrix((av, aj, ai), shape=A.getSize())
+
+
 def submatrix(A: PETSc.Mat, fields: dict[str, np.ndarray], keep: list[str]) -> PETSc.Mat:
     rows = np.sort(np.concatenate([fields[n] for n in keep])).astype(PETSc.IntType)
     iset = PETSc.IS().createGeneral(rows, comm=COMM)
@@ -136,11 +144,9 @@ def rings_eliminated(A: PETSc.Mat, fields: dict[str, np.ndarray]) -> tuple[PETSc
     largest |coefficient| not yet taken and in no frame-constraint row), u_s = −C_s⁻¹C_r u_r,
     so that neither the ring multipliers nor the slaves are unknowns; K as in ``penalty_form``.
     Also the smallest |c_is|/max_j|c_ij| over the rows (how well the slaves are conditioned)."""
-    import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
-    ai, aj, av = A.getValuesCSR()
-    S = sp.csr_matrix((av, aj, ai), shape=A.getSize())
+    S = as_scipy(A)
     n, ring = S.shape[0], np.sort(fields["ring"])
     is_u = np.zeros(n, bool)
     is_u[fields["u"]] = True
@@ -184,10 +190,7 @@ def metis_numbered(A: PETSc.Mat, fields: dict[str, np.ndarray], last: tuple[str,
     the graph of A + Aᵀ without the rows of ``last`` (dense: a gauge row, a particle's rigid-body
     row), which are numbered last. ``ring_aware``: the ring rows are left out of METIS's graph too,
     and each is numbered right after the last of its neighbours (its element's velocity dofs)."""
-    import scipy.sparse as sp
-
-    ai, aj, av = A.getValuesCSR()
-    S = sp.csr_matrix((av, aj, ai), shape=A.getSize())
+    S = as_scipy(A)
     n = S.shape[0]
     tail = np.concatenate([np.asarray(fields[k], np.int64) for k in last if k in fields] + [np.zeros(0, np.int64)])
     ring = np.asarray(fields["ring"], np.int64) if ring_aware else np.zeros(0, np.int64)
