@@ -10,8 +10,7 @@ same settings, the plain periodic Stokes matrix of the same mesh (bench/plain_pe
 serial; the median of three fresh factorisations, and their spread) and reports step / plain; the same
 matrix is also factorised with MUMPS's AMD ordering, whose analysis is several times cheaper than
 PORD's and which for this matrix needs about as many flops (64²) or fewer (128²) (bench/factor_structure.py
---orderings), and
-step / best plain is the step against the faster of the two. It also reports the numeric
+--orderings), and step / best plain is the step against the faster of the two. It also reports the numeric
 factorisation's GFlop/s (MUMPS RINFOG(3)) against a dgemm measured in the same run. With the two-grid error estimate ([accuracy] two_grid,
 the default) a step includes the half-resolution solve, timed separately (coarse_solve_s);
 ``--two-grid both`` runs each configuration without and with it. Peak memory is the maximum
