@@ -100,15 +100,19 @@ def as_scipy(A: PETSc.Mat) -> sp.csr_matrix:
     return sp.csr_matrix((av, aj, ai), shape=A.getSize())
 
 
+def kept_rows(fields: dict[str, np.ndarray], keep: list[str]) -> np.ndarray:
+    """The rows of A that ``submatrix`` keeps, in its order."""
+    return np.sort(np.concatenate([fields[n] for n in keep]))
+
+
 def submatrix(A: PETSc.Mat, fields: dict[str, np.ndarray], keep: list[str]) -> PETSc.Mat:
-    rows = np.sort(np.concatenate([fields[n] for n in keep])).astype(PETSc.IntType)
-    iset = PETSc.IS().createGeneral(rows, comm=COMM)
+    iset = PETSc.IS().createGeneral(kept_rows(fields, keep).astype(PETSc.IntType), comm=COMM)
     return A.createSubMatrix(iset, iset)
 
 
 def sub_fields(fields: dict[str, np.ndarray], keep: list[str]) -> dict[str, np.ndarray]:
     """The rows of each kept field within ``submatrix(A, fields, keep)``."""
-    rows = np.sort(np.concatenate([fields[n] for n in keep]))
+    rows = kept_rows(fields, keep)
     return {n: np.searchsorted(rows, fields[n]) for n in keep}
 
 
@@ -253,8 +257,9 @@ def main() -> None:
     for name in args.only:
         _, A, fields, plain = first_step(name, args.lookahead)
         names = list(fields)
+        empty = [n for n in names if n not in ("ring", "rigid")]  # the empty frame's fields
         runs = [("plain periodic matrix", plain, {}, {}),
-                ("empty frame (no rings)", submatrix(A, fields, [n for n in names if n not in ("ring", "rigid")]), {}, {}),
+                ("empty frame (no rings)", submatrix(A, fields, empty), {}, {}),
                 ("rings' velocities given (no U, ω)", submatrix(A, fields, [n for n in names if n != "rigid"]), {}, {}),
                 ("step matrix, bpf's settings", A, {}, {})]
         if args.reformulations:
@@ -268,7 +273,6 @@ def main() -> None:
                     for label, M, _, _ in (runs[0], runs[-1])
                     for numbering in ("natural", "rcm", "nd", "qmd", "random")]
         elif args.orderings:
-            empty = [n for n in names if n not in ("ring", "rigid")]
             own = {runs[0][0]: {}, runs[1][0]: sub_fields(fields, empty), runs[3][0]: fields}  # each matrix's rows
             lu_metis = {"symmetric": False, "petsc_ordering": "natural"}
             runs = [(f"{label}, {how}", metis_numbered(M, own[label]) if "METIS" in how else M, icntl, {}, extra)
