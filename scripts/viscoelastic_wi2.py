@@ -14,14 +14,16 @@ and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 %
 Rows of runs not given this time stay in the CSV.
 
 Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--wi 2] [--t-end 8]
-                                                   [--seeds S ...] [--workers 2] [--report]
+                                                   [--seeds S ... [--without-demo]] [--workers 2]
+                                                   [--report]
       (default runs: 48:0.0125:log 48:0.0125:c; rep is c or log, with a trailing G (cG, logG) for
       the constitutive equation with DEVSS-G's projected gradient, solver.projected_gradient, and
       logI for the log-conformation with its relaxation implicit, solver.implicit_relaxation; another
       --wi or --t-end prefixes the run's name with wi<Wi>_t<t_end>_; --seeds runs each also on the
       ten disks placed with those seeds of bpf.particles.placement.random_configuration instead of
       the demo's configuration, suffixing the name with _seed<S>, and prints the representations'
-      gap over t ≥ 4 for each configuration and their mean with its standard error)
+      gap over t ≥ 4 for each configuration and their mean with its standard error; with
+      --without-demo only those configurations run, the demo's rows staying in the CSV as they are)
 """
 
 from __future__ import annotations
@@ -68,8 +70,12 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seeds", nargs="*", type=int, default=[],
                     help="also run each on the ten disks placed with these seeds (other configurations)")
+    ap.add_argument("--without-demo", action="store_true",
+                    help="with --seeds: run only those configurations, not the demo's (its rows stay in the CSV)")
     ap.add_argument("--report", action="store_true", help="only tabulate the runs already in out/viscoelastic_wi2")
     args = ap.parse_args()
+    if args.without_demo and not args.seeds:
+        ap.error("--without-demo needs --seeds: without the demo's configuration there would be nothing to run")
     root = Path("out/viscoelastic_wi2")
     cases = {}
     prefix = "" if (args.wi, args.t_end) == (2.0, T_END) else f"wi{args.wi:g}_t{args.t_end:g}_"
@@ -77,7 +83,7 @@ def main() -> None:
         nx, dt, rep = spec.split(":")
         if rep not in REPRESENTATIONS:
             ap.error(f"--runs {spec}: the representation must be one of {', '.join(REPRESENTATIONS)}")
-        for seed in [None] + args.seeds:
+        for seed in ([] if args.without_demo else [None]) + args.seeds:
             particles = ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed)
             c = case(args.wi, particles, int(nx), float(dt), args.t_end, 20, log=rep.startswith("log"))
             c["solver"]["projected_gradient"] = rep.endswith("G")
