@@ -96,7 +96,7 @@ def _run(args, comm: MPI.Comm) -> int:
     lost = summary.get("conformation_lost_positive_definiteness_at")
     if comm.rank == 0 and lost is not None:
         print(f"bpf: warning: the conformation lost positive definiteness at t = {lost:g} (smallest eigenvalue "
-              f"{summary['min_conformation_eigenvalue']:.3g}, bulk.csv's c_min_eigenvalue): the numbers from there "
+              f"over the run {summary['min_conformation_eigenvalue']:.3g}, bulk.csv's c_min_eigenvalue): the numbers from there "
               "on are not those of the fluid model; set [solver] log_conformation = true, reduce time.dt or "
               "refine the mesh", file=sys.stderr)
     if comm.rank == 0 and not args.quiet:
