@@ -64,7 +64,8 @@ def main() -> None:
         bulk = read_series(folder / "bulk.csv")
         first = onset(bulk)
         before = bulk["t"] <= first if np.isfinite(first) else np.ones(len(bulk["t"]), bool)
-        lost = json.loads((folder / "summary.json").read_text())["conformation_lost_positive_definiteness_at"]
+        summary = folder / "summary.json"  # absent if the run stopped (a non-finite log c, say)
+        lost = json.loads(summary.read_text()).get("conformation_lost_positive_definiteness_at") if summary.exists() else None
         rows.append({"case": folder.name, "dt": dt, "exit": code, "onset": first, "bound": BOUND,
                      "lost_positive_definiteness_at": float("nan") if lost is None else lost,
                      "t_last": float(bulk["t"][-1]), "sigma_xy_last": float(bulk["sigma_xy"][-1]),
