@@ -3,17 +3,18 @@
 Reads the rows `scripts/viscoelastic_wi2.py --seeds ...` wrote to results/viscoelastic_wi2.csv
 and, for the averages over t ≥ 4, gives what the README's four-configuration tables quote:
 
-- per mesh: each configuration's gap between evolving c and log c, (c − log c)/c, in ⟨σ_xy⟩ and
-  N1; their mean, standard error, two-sided p (Student t on n − 1 degrees of freedom: is the gap
-  zero?) and 95 % interval;
-- per pair of meshes (each coarser one against the finer ones): the gap's change paired by
-  configuration, and each representation's relative change, with the same statistics.
+- per resolution (mesh and step): each configuration's gap between evolving c and log c,
+  (c − log c)/c, in ⟨σ_xy⟩ and N1; their mean, standard error, two-sided p (Student t on n − 1
+  degrees of freedom: is the gap zero?) and 95 % interval;
+- per pair of resolutions (each earlier one given against the later ones): the gap's change
+  paired by configuration, and each representation's relative change, with the same statistics.
 
-Only configurations run on every mesh compared enter a paired row; a configuration missing a
-run is named. Nothing is run; the summary goes to results/viscoelastic_wi2_ensemble.csv.
+A configuration enters a row only if it has the runs the row needs (both representations for a
+gap, the one representation for its change, at both resolutions for a change); those missing are
+named. Nothing is run; the summary goes to results/viscoelastic_wi2_ensemble.csv (--out).
 
-Run:  docker/run python3 scripts/viscoelastic_wi2_ensemble.py [--wi 1] [--t-end 10] [--dt 0.0125]
-                                                            [--nx 48 64 96] [--seeds 1 2 3]
+Run:  docker/run python3 scripts/viscoelastic_wi2_ensemble.py [--wi 1] [--t-end 10]
+                  [--resolutions 48:0.0125 64:0.0125 96:0.0125] [--seeds 1 2 3] [--out CSV]
 """
 
 from __future__ import annotations
@@ -49,14 +50,18 @@ def run_name(wi: float, t_end: float, nx: int, dt: float, rep: str, seed: int | 
 
 def late_means(rows: dict[str, dict], wi: float, t_end: float, nx: int, dt: float,
                seeds: list[int | None]) -> dict[int | None, dict[tuple[str, str], float]]:
-    """Each configuration's means over t ≥ 4, by (representation, quantity); only those with both runs."""
-    found = {}
+    """Each configuration's means over t ≥ 4 by (representation, quantity), of the runs it has."""
+    found: dict[int | None, dict[tuple[str, str], float]] = {}
     for seed in seeds:
-        names = {rep: run_name(wi, t_end, nx, dt, rep, seed) for rep in REPRESENTATIONS}
-        if all(n in rows and rows[n]["mean_sigma_xy_4_end"] not in ("", "nan") for n in names.values()):
-            found[seed] = {(rep, q): float(rows[names[rep]][f"mean_{q}_4_end"])
-                           for rep in REPRESENTATIONS for q in QUANTITIES}
+        for rep in REPRESENTATIONS:
+            row = rows.get(run_name(wi, t_end, nx, dt, rep, seed))
+            if row is not None and row["mean_sigma_xy_4_end"] not in ("", "nan"):
+                found.setdefault(seed, {}).update({(rep, q): float(row[f"mean_{q}_4_end"]) for q in QUANTITIES})
     return found
+
+
+def has(m: dict | None, rep: str) -> bool:
+    return m is not None and (rep, "sigma_xy") in m
 
 
 def gap(m: dict[tuple[str, str], float], q: str) -> float:
@@ -72,49 +77,55 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--wi", type=float, default=1.0)
     ap.add_argument("--t-end", type=float, default=10.0)
-    ap.add_argument("--dt", type=float, default=0.0125)
-    ap.add_argument("--nx", type=int, nargs="+", default=[48, 64, 96])
+    ap.add_argument("--resolutions", nargs="+", default=["48:0.0125", "64:0.0125", "96:0.0125"],
+                    help="nx:dt of the runs to compare")
     ap.add_argument("--seeds", type=int, nargs="*", default=[1, 2, 3],
                     help="the configurations besides the demo's")
-    ap.add_argument("--csv", type=Path, default=Path("results/viscoelastic_wi2.csv"))
+    ap.add_argument("--csv", type=Path, default=Path("results/viscoelastic_wi2.csv"), help="the runs' rows")
+    ap.add_argument("--out", type=Path, default=Path("results/viscoelastic_wi2_ensemble.csv"), help="the summary")
     args = ap.parse_args()
     if not args.csv.exists():
         raise SystemExit(f"{args.csv} does not exist: run scripts/viscoelastic_wi2.py --seeds ... first")
     with args.csv.open(newline="") as f:
         rows = {r["run"]: r for r in csv.DictReader(f)}
     seeds: list[int | None] = [None, *args.seeds]
-    means = {nx: late_means(rows, args.wi, args.t_end, nx, args.dt, seeds) for nx in args.nx}
+    try:
+        grid = {res: (int(res.split(":")[0]), float(res.split(":")[1])) for res in args.resolutions}
+    except (IndexError, ValueError):
+        ap.error(f"--resolutions {' '.join(args.resolutions)}: each must be nx:dt, e.g. 48:0.0125")
+    means = {res: late_means(rows, args.wi, args.t_end, nx, dt, seeds) for res, (nx, dt) in grid.items()}
     summary = []
 
-    def report(what: str, nx: str, q: str, values: dict, unit: str = "%") -> None:
+    def report(what: str, res: str, q: str, values: dict, unit: str = "%") -> None:
         if len(values) < 2:
-            print(f"{what}, nx = {nx}, {QUANTITIES[q]}: fewer than two configurations, left out")
+            print(f"{what}, {res}, {QUANTITIES[q]}: fewer than two configurations, left out")
             return
         s = mean_statistics(np.array(list(values.values())))
-        print(f"{what}, nx = {nx}, {QUANTITIES[q]}: "
+        print(f"{what}, {res}, {QUANTITIES[q]}: "
               + ", ".join(f"{label(k)} {100 * v:+.2f}" for k, v in values.items())
               + f" → {100 * s['mean']:+.2f} ± {100 * s['standard_error']:.2f} {unit} (p = {s['p']:.2g}, 95 % "
               f"{100 * s['low_95']:+.1f} to {100 * s['high_95']:+.1f} {unit})")
-        summary.append({"what": what, "nx": nx, "quantity": q,
+        summary.append({"what": what, "nx:dt": res, "quantity": q,
                         "configurations": " ".join("demo" if k is None else str(k) for k in values), **s})
 
-    for nx, found in means.items():
-        missing = [label(s) for s in seeds if s not in found]
+    paired = {res: [s for s in seeds if all(has(found.get(s), rep) for rep in REPRESENTATIONS)]
+              for res, found in means.items()}
+    for res, found in means.items():
+        missing = [label(s) for s in seeds if s not in paired[res]]
         if missing:
-            print(f"nx = {nx}: no c and log c pair for {', '.join(missing)}")
+            print(f"{res}: no c and log c pair for {', '.join(missing)}")
         for q in QUANTITIES:
-            report("gap (c − log c)/c", str(nx), q, {s: gap(m, q) for s, m in found.items()})
-    for coarse, fine in itertools.combinations(args.nx, 2):
-        both = [s for s in seeds if s in means[coarse] and s in means[fine]]
-        a, b = means[coarse], means[fine]
+            report("gap (c − log c)/c", res, q, {s: gap(found[s], q) for s in paired[res]})
+    for first, second in itertools.combinations(args.resolutions, 2):
+        a, b = means[first], means[second]
         for q in QUANTITIES:
-            report("gap change, paired", f"{coarse}→{fine}", q,
-                   {s: gap(b[s], q) - gap(a[s], q) for s in both}, unit="points")
+            report("gap change, paired", f"{first}→{second}", q,
+                   {s: gap(b[s], q) - gap(a[s], q) for s in paired[first] if s in paired[second]}, unit="points")
             for rep in REPRESENTATIONS:
-                report(f"{rep}: relative change", f"{coarse}→{fine}", q,
-                       {s: b[s][(rep, q)] / a[s][(rep, q)] - 1 for s in both})
+                report(f"{rep}: relative change", f"{first}→{second}", q,
+                       {s: b[s][(rep, q)] / a[s][(rep, q)] - 1 for s in seeds if has(a.get(s), rep) and has(b.get(s), rep)})
     if summary:
-        print(f"wrote {write_rows(Path('results/viscoelastic_wi2_ensemble.csv'), summary)}")
+        print(f"wrote {write_rows(args.out, summary)}")
 
 
 if __name__ == "__main__":
