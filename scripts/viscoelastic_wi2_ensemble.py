@@ -44,8 +44,9 @@ def mean_statistics(x: np.ndarray) -> dict[str, float]:
 
 
 def run_name(wi: float, t_end: float, nx: int, dt: float, rep: str, seed: int | None) -> str:
-    """The run's name as scripts/viscoelastic_wi2.py gives it."""
-    return f"wi{wi:g}_t{t_end:g}_nx{nx}_dt{dt:g}_{rep}" + ("" if seed is None else f"_seed{seed}")
+    """The run's name as scripts/viscoelastic_wi2.py gives it (no prefix at its defaults Wi = 2, t = 8)."""
+    prefix = "" if (wi, t_end) == (2.0, 8.0) else f"wi{wi:g}_t{t_end:g}_"
+    return f"{prefix}nx{nx}_dt{dt:g}_{rep}" + ("" if seed is None else f"_seed{seed}")
 
 
 def late_means(rows: dict[str, dict], wi: float, t_end: float, nx: int, dt: float,
