@@ -62,6 +62,13 @@ def after_start_up(bulk: dict[str, np.ndarray], t0: float = 4.0) -> dict[str, fl
     return out
 
 
+def run_name(wi: float, t_end: float, nx: str, dt: str, rep: str, seed: int | None) -> str:
+    """A run's folder and CSV name: nx and dt as the --runs spec writes them, prefixed with
+    wi<Wi>_t<t_end>_ unless both are the defaults, suffixed with _seed<S> for another configuration."""
+    prefix = "" if (wi, t_end) == (2.0, T_END) else f"wi{wi:g}_t{t_end:g}_"
+    return f"{prefix}nx{nx}_dt{dt}_{rep}" + ("" if seed is None else f"_seed{seed}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="*", default=["48:0.0125:log", "48:0.0125:c"])
@@ -78,7 +85,6 @@ def main() -> None:
         ap.error("--without-demo needs --seeds: without the demo's configuration there would be nothing to run")
     root = Path("out/viscoelastic_wi2")
     cases = {}
-    prefix = "" if (args.wi, args.t_end) == (2.0, T_END) else f"wi{args.wi:g}_t{args.t_end:g}_"
     for spec in args.runs:
         nx, dt, rep = spec.split(":")
         if rep not in REPRESENTATIONS:
@@ -91,7 +97,7 @@ def main() -> None:
             c["accuracy"] = {"two_grid": False}
             # the same physical repulsion range on every mesh: the demo's one element at nx = 48
             c["repulsion"]["range"] = int(nx) / 48
-            cases[f"{prefix}nx{nx}_dt{dt}_{rep}" + ("" if seed is None else f"_seed{seed}")] = c
+            cases[run_name(args.wi, args.t_end, nx, dt, rep, seed)] = c
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
     rows, series = [], {}

@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from viscoelastic_wi2 import run_name
+
 from bpf.app.io import write_rows
 
 QUANTITIES = {"sigma_xy": "⟨σ_xy⟩", "n1": "N1"}
@@ -43,13 +45,7 @@ def mean_statistics(x: np.ndarray) -> dict[str, float]:
             "low_95": mean - half, "high_95": mean + half}
 
 
-def run_name(wi: float, t_end: float, nx: int, dt: float, rep: str, seed: int | None) -> str:
-    """The run's name as scripts/viscoelastic_wi2.py gives it (no prefix at its defaults Wi = 2, t = 8)."""
-    prefix = "" if (wi, t_end) == (2.0, 8.0) else f"wi{wi:g}_t{t_end:g}_"
-    return f"{prefix}nx{nx}_dt{dt:g}_{rep}" + ("" if seed is None else f"_seed{seed}")
-
-
-def late_means(rows: dict[str, dict], wi: float, t_end: float, nx: int, dt: float,
+def late_means(rows: dict[str, dict], wi: float, t_end: float, nx: str, dt: str,
                seeds: list[int | None]) -> dict[int | None, dict[tuple[str, str], float]]:
     """Each configuration's means over t ≥ 4 by (representation, quantity), of the runs it has."""
     found: dict[int | None, dict[tuple[str, str], float]] = {}
@@ -90,10 +86,10 @@ def main() -> None:
     with args.csv.open(newline="") as f:
         rows = {r["run"]: r for r in csv.DictReader(f)}
     seeds: list[int | None] = [None, *args.seeds]
-    try:
-        grid = {res: (int(res.split(":")[0]), float(res.split(":")[1])) for res in args.resolutions}
-    except (IndexError, ValueError):
-        ap.error(f"--resolutions {' '.join(args.resolutions)}: each must be nx:dt, e.g. 48:0.0125")
+    bad = [res for res in args.resolutions if len(res.split(":")) != 2]
+    if bad:
+        ap.error(f"--resolutions {' '.join(bad)}: each must be nx:dt as viscoelastic_wi2.py's --runs writes them, e.g. 48:0.0125")
+    grid = {res: tuple(res.split(":")) for res in args.resolutions}
     means = {res: late_means(rows, args.wi, args.t_end, nx, dt, seeds) for res, (nx, dt) in grid.items()}
     summary = []
 
