@@ -7,7 +7,9 @@ demo's mesh (one element at nx = 48) on every mesh, so that a finer mesh changes
 discretisation. Each run is one line of
 results/viscoelastic_wi2.csv: how far it got (t_end reached, or the time and the error of the
 stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ_xy⟩ and N1 at the
-last row and their means over the rows, over t ≤ 4 and over t ≥ 4 (with its sampling error), the
+last row and their means over the rows, over t ≤ 4 and over t ≥ 4 (with its sampling error and
+whether that error is reliable or only a lower bound, bpf.app.sampling, and the means of the
+polymer parts sigma_xy_polymer and n1_polymer, the frame average ⟨τ_p⟩), the
 median of c's smallest eigenvalue before and after t = 4, and the smallest gap seen; for each mesh
 and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 % and 5 %.
 
@@ -48,14 +50,19 @@ REPRESENTATIONS = ("c", "log", "cG", "logG", "logI")
 
 
 def after_start_up(bulk: dict[str, np.ndarray], t0: float = 4.0) -> dict[str, float]:
-    """Means over t ∈ [t0, t_reached] with their sampling errors (bpf.app.sampling), and the
-    median over rows of c's smallest eigenvalue before and after t0 (NaN: too few rows)."""
+    """Means over t ∈ [t0, t_reached] of ⟨σ_xy⟩ and N1 with their sampling errors (bpf.app.sampling)
+    and of their polymer parts ⟨τ_p⟩, and the median over rows of c's smallest eigenvalue before and
+    after t0 (NaN: too few rows)."""
     late, early = bulk["t"] >= t0 - 1e-9, bulk["t"] <= t0 + 1e-9
     out = {}
     for column in ("sigma_xy", "n1"):
         se = sampling_error(bulk["t"], bulk[column], t0)
         out[f"mean_{column}_4_end"] = float(np.mean(bulk[column][late])) if late.sum() > 1 else float("nan")
         out[f"sampling_error_{column}_4_end"] = se.error
+        out[f"sampling_reliable_{column}_4_end"] = int(se.reliable)  # 0: the error is a lower bound
+    for column in ("sigma_xy_polymer", "n1_polymer"):  # the frame average ⟨τ_p⟩'s share of the total
+        enough = column in bulk and late.sum() > 1
+        out[f"mean_{column}_4_end"] = float(np.mean(bulk[column][late])) if enough else float("nan")
     low = bulk.get("c_min_eigenvalue", np.full(len(bulk["t"]), np.nan))
     out["median_c_min_0_4"] = float(np.median(low[early]))
     out["median_c_min_4_end"] = float(np.median(low[late])) if late.sum() > 1 else float("nan")
@@ -126,8 +133,10 @@ def main() -> None:
     if out.exists():  # keep the rows of runs not given this time (one CSV for every run made)
         with out.open(newline="") as f:
             kept = [r for r in csv.DictReader(f) if r["run"] not in codes]
-        if kept and set(kept[0]) <= set(rows[0]):  # rows written before a column was added: blank there
-            rows = [{k: r.get(k, "") for k in rows[0]} for r in kept] + rows
+        # every column either set of rows has, blank where a row lacks it (rows written before a
+        # column was added, or by an older version of this script): no kept row is dropped
+        columns = list(rows[0]) + [k for k in (kept[0] if kept else {}) if k not in rows[0]]
+        rows = [{k: r.get(k, "") for k in columns} for r in kept + rows]
     print(f"wrote {write_rows(out, rows)}")
     gaps: dict[str, list[tuple[str, float, float]]] = {}  # base: (configuration, gap of ⟨σ_xy⟩, of N1) over t ≥ 4
     mine = {r["run"]: r for r in rows if r["run"] in codes}  # this time's rows (numbers, not the CSV's strings)

@@ -5,7 +5,9 @@ and, for the averages over t ≥ 4, gives what the README's four-configuration t
 
 - per resolution (mesh and step): each configuration's gap between evolving c and log c,
   (c − log c)/c, in ⟨σ_xy⟩ and N1; their mean, standard error, two-sided p (Student t on n − 1
-  degrees of freedom: is the gap zero?) and 95 % interval;
+  degrees of freedom: is the gap zero?) and 95 % interval; and the gap split into the share of
+  the frame average ⟨τ_p⟩ (sigma_xy_polymer, n1_polymer) and the rest (solvent, pressure and the
+  rings' stresslet: the total less ⟨τ_p⟩), both relative to c's total, so that they add up to it;
 - per pair of resolutions (each earlier one given against the later ones): the gap's change
   paired by configuration, and each representation's relative change, with the same statistics.
 
@@ -31,7 +33,10 @@ from viscoelastic_wi2 import run_name
 
 from bpf.app.io import write_rows
 
-QUANTITIES = {"sigma_xy": "⟨σ_xy⟩", "n1": "N1"}
+QUANTITIES = {"sigma_xy": "⟨σ_xy⟩", "n1": "N1",
+              "sigma_xy_polymer": "⟨σ_xy⟩'s ⟨τ_p⟩ part", "n1_polymer": "N1's ⟨τ_p⟩ part",
+              "sigma_xy_rest": "⟨σ_xy⟩'s rest", "n1_rest": "N1's rest"}
+TOTAL = {q: q.split("_polymer")[0].split("_rest")[0] for q in QUANTITIES}  # the total each part is of
 REPRESENTATIONS = ("c", "log")
 
 
@@ -47,23 +52,32 @@ def mean_statistics(x: np.ndarray) -> dict[str, float]:
 
 def late_means(rows: dict[str, dict], wi: float, t_end: float, nx: str, dt: str,
                seeds: list[int | None]) -> dict[int | None, dict[tuple[str, str], float]]:
-    """Each configuration's means over t ≥ 4 by (representation, quantity), of the runs it has."""
+    """Each configuration's means over t ≥ 4 by (representation, quantity), of the runs it has (the
+    polymer parts and the rest only where the row has the polymer means: older rows do not)."""
     found: dict[int | None, dict[tuple[str, str], float]] = {}
     for seed in seeds:
         for rep in REPRESENTATIONS:
             row = rows.get(run_name(wi, t_end, nx, dt, rep, seed))
-            if row is not None and row["mean_sigma_xy_4_end"] not in ("", "nan"):
-                found.setdefault(seed, {}).update({(rep, q): float(row[f"mean_{q}_4_end"]) for q in QUANTITIES})
+            if row is None or row["mean_sigma_xy_4_end"] in ("", "nan"):
+                continue
+            m = found.setdefault(seed, {})
+            for total in ("sigma_xy", "n1"):
+                m[(rep, total)] = float(row[f"mean_{total}_4_end"])
+                polymer = row.get(f"mean_{total}_polymer_4_end", "")
+                if polymer not in ("", "nan"):
+                    m[(rep, f"{total}_polymer")] = float(polymer)
+                    m[(rep, f"{total}_rest")] = m[(rep, total)] - float(polymer)
     return found
 
 
-def has(m: dict | None, rep: str) -> bool:
-    return m is not None and (rep, "sigma_xy") in m
+def has(m: dict | None, rep: str, q: str) -> bool:
+    return m is not None and (rep, q) in m
 
 
 def gap(m: dict[tuple[str, str], float], q: str) -> float:
-    """The representations' gap relative to c, as in the README's tables."""
-    return (m[("c", q)] - m[("log", q)]) / m[("c", q)]
+    """The representations' gap relative to c's total, as in the README's tables (a part's gap
+    relative to the total too, so that the parts' gaps add up to the total's)."""
+    return (m[("c", q)] - m[("log", q)]) / m[("c", TOTAL[q])]
 
 
 def label(seed: int | None) -> str:
@@ -105,22 +119,24 @@ def main() -> None:
         summary.append({"what": what, "nx:dt": res, "quantity": q,
                         "configurations": " ".join("demo" if k is None else str(k) for k in values), **s})
 
-    paired = {res: [s for s in seeds if all(has(found.get(s), rep) for rep in REPRESENTATIONS)]
-              for res, found in means.items()}
+    paired = {(res, q): [s for s in seeds if all(has(found.get(s), rep, q) for rep in REPRESENTATIONS)]
+              for res, found in means.items() for q in QUANTITIES}
     for res, found in means.items():
-        missing = [label(s) for s in seeds if s not in paired[res]]
-        if missing:
-            print(f"{res}: no c and log c pair for {', '.join(missing)}")
         for q in QUANTITIES:
-            report("gap (c − log c)/c", res, q, {s: gap(found[s], q) for s in paired[res]})
+            missing = [label(s) for s in seeds if s not in paired[res, q]]
+            if missing and q in ("sigma_xy", "sigma_xy_polymer"):
+                print(f"{res}: no c and log c pair{' with the polymer means' if q != 'sigma_xy' else ''}"
+                      f" for {', '.join(missing)}")
+            report("gap (c − log c)/c", res, q, {s: gap(found[s], q) for s in paired[res, q]})
     for first, second in itertools.combinations(args.resolutions, 2):
         a, b = means[first], means[second]
         for q in QUANTITIES:
             report("gap change, paired", f"{first}→{second}", q,
-                   {s: gap(b[s], q) - gap(a[s], q) for s in paired[first] if s in paired[second]}, unit="points")
+                   {s: gap(b[s], q) - gap(a[s], q) for s in paired[first, q] if s in paired[second, q]}, unit="points")
             for rep in REPRESENTATIONS:
                 report(f"{rep}: relative change", f"{first}→{second}", q,
-                       {s: b[s][(rep, q)] / a[s][(rep, q)] - 1 for s in seeds if has(a.get(s), rep) and has(b.get(s), rep)})
+                       {s: b[s][(rep, q)] / a[s][(rep, q)] - 1 for s in seeds
+                        if has(a.get(s), rep, q) and has(b.get(s), rep, q)})
     if summary:
         print(f"wrote {write_rows(args.out, summary)}")
 
