@@ -10,7 +10,8 @@ stop), the largest tr c on the mesh's conformation at the last checkpoint, ⟨σ
 last row and their means over the rows, over t ≤ 4 and over t ≥ 4 (with its sampling error and
 whether that error is reliable or only a lower bound, bpf.app.sampling, and the means of the
 polymer parts sigma_xy_polymer and n1_polymer, the frame average ⟨τ_p⟩), the
-median of c's smallest eigenvalue before and after t = 4, and the smallest gap seen; for each mesh
+median of c's smallest eigenvalue before and after t = 4, the smallest gap seen and the mean
+number of pairs within the repulsion range over t ≥ 4; for each mesh
 and step run in both representations, when their ⟨σ_xy⟩ first differ by 1 % and 5 %.
 
 Rows of runs not given this time stay in the CSV.
@@ -44,6 +45,9 @@ from viscoelastic import TEN_DISKS, case, conformation_trace, ten  # noqa: E402
 from bpf.app.batch import run_cases  # noqa: E402
 from bpf.app.io import read_series, write_rows  # noqa: E402
 from bpf.app.sampling import sampling_error  # noqa: E402
+from bpf.core.frame import Frame  # noqa: E402
+from bpf.particles.contact import near_contacts  # noqa: E402
+from bpf.particles.shapes import Ellipse  # noqa: E402
 
 T_END = 8.0
 REPRESENTATIONS = ("c", "log", "cG", "logG", "logI")
@@ -67,6 +71,23 @@ def after_start_up(bulk: dict[str, np.ndarray], t0: float = 4.0) -> dict[str, fl
     out["median_c_min_0_4"] = float(np.median(low[early]))
     out["median_c_min_4_end"] = float(np.median(low[late])) if late.sum() > 1 else float("nan")
     return out
+
+
+def pairs_in_range(folder: Path, c: dict, t0: float = 4.0) -> float:
+    """Mean over the particle rows with t ≥ t0 of the number of pairs (periodic images under the
+    row's shift included, bpf.particles.contact) whose gap is below the repulsion range: how
+    crowded the arrangement is, to compare the representations' stresslets."""
+    fr = c["frame"]
+    frame = Frame(fr["length"], fr["height"], fr["shear_rate"], 1.0)  # the viscosity plays no part
+    shapes = [Ellipse(*q["semi_axes"]) for q in c["particle"]]
+    reach = c["repulsion"]["range"] * fr["length"] / c["mesh"]["nx"]  # range in elements, as bpf.app.simulation
+    rows = read_series(folder / "particles.csv")
+    counts = []
+    for t in np.unique(rows["t"][rows["t"] >= t0 - 1e-9]):
+        at = rows["t"] == t
+        found, _ = near_contacts(frame, frame.shift(t), shapes, np.c_[rows["x"][at], rows["y"][at]], rows["theta"][at], reach)
+        counts.append(len(found))
+    return float(np.mean(counts)) if counts else float("nan")
 
 
 def run_name(wi: float, t_end: float, nx: str, dt: str, rep: str, seed: int | None) -> str:
@@ -127,7 +148,7 @@ def main() -> None:
                      "min_gap": float(np.min(bulk["min_gap"])),
                      "mean_sigma_xy_0_4": float(np.mean(bulk["sigma_xy"][bulk["t"] <= 4 + 1e-9])),
                      "mean_n1_0_4": float(np.mean(bulk["n1"][bulk["t"] <= 4 + 1e-9])),
-                     **after_start_up(bulk)})
+                     **after_start_up(bulk), "pairs_in_range_4_end": pairs_in_range(folder, cases[name])})
         print(rows[-1], flush=True)
     out = Path("results/viscoelastic_wi2.csv")
     if out.exists():  # keep the rows of runs not given this time (one CSV for every run made)

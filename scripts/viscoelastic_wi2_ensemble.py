@@ -8,6 +8,8 @@ and, for the averages over t ≥ 4, gives what the README's four-configuration t
   degrees of freedom: is the gap zero?) and 95 % interval; and the gap split into the share of
   the frame average ⟨τ_p⟩ (sigma_xy_polymer, n1_polymer) and the rest (solvent, pressure and the
   rings' stresslet: the total less ⟨τ_p⟩), both relative to c's total, so that they add up to it;
+  and the same relative difference of the mean number of pairs within the repulsion range (how
+  crowded the arrangement is);
 - per pair of resolutions (each earlier one given against the later ones): the gap's change
   paired by configuration, and each representation's relative change, with the same statistics.
 
@@ -35,7 +37,8 @@ from bpf.app.io import write_rows
 
 QUANTITIES = {"sigma_xy": "⟨σ_xy⟩", "n1": "N1",
               "sigma_xy_polymer": "⟨σ_xy⟩'s ⟨τ_p⟩ part", "n1_polymer": "N1's ⟨τ_p⟩ part",
-              "sigma_xy_rest": "⟨σ_xy⟩'s rest", "n1_rest": "N1's rest"}
+              "sigma_xy_rest": "⟨σ_xy⟩'s rest", "n1_rest": "N1's rest",
+              "pairs_in_range": "pairs within the repulsion range"}
 TOTAL = {q: q.split("_polymer")[0].split("_rest")[0] for q in QUANTITIES}  # the total each part is of
 REPRESENTATIONS = ("c", "log")
 
@@ -67,6 +70,8 @@ def late_means(rows: dict[str, dict], wi: float, t_end: float, nx: str, dt: str,
                 if polymer not in ("", "nan"):
                     m[(rep, f"{total}_polymer")] = float(polymer)
                     m[(rep, f"{total}_rest")] = m[(rep, total)] - float(polymer)
+            if row.get("pairs_in_range_4_end", "") not in ("", "nan"):
+                m[(rep, "pairs_in_range")] = float(row["pairs_in_range_4_end"])
     return found
 
 
