@@ -71,6 +71,25 @@ def test_balance_laws_hold_for_particles_across_the_edges(unit16, where, shift):
         assert np.any(np.abs(rings.offsets) > 0)  # some points really are mapped
 
 
+@pytest.mark.parametrize("shift", [0.0, 0.3183, 0.77])
+def test_frame_average_of_the_velocity_gradient_is_the_imposed_shear(unit16, shift):
+    """⟨∂u_x/∂y⟩ = γ̇ and the other components of ⟨∇u⟩ vanish, with rings across Γ3 and Γ2 under a
+    shift: the mortar's constant multipliers impose the mean jump γ̇H, the nodal rows equal traces.
+    So the solvent's share of ⟨σ⟩ is η_sγ̇ in σ_xy and nothing in N1 in every run, whatever the
+    particles do (a wrong jump, shift or periodic row would move it)."""
+    import ufl
+    from dolfinx import fem
+
+    shapes, centres, angles = [ELLIPSE, Ellipse(0.15, 0.15)], [(0.43, 0.95), (0.98, 0.3)], [0.7, 0.0]
+    offsets = [e.boundary_offsets(th, collocation_count(e, unit16.h)) for e, th in zip(shapes, angles)]
+    s = unit16.solve(shift, RingBlocks.build(UNIT, shift, centres, offsets))
+    grad = ufl.grad(s.u)
+    mean = np.array([[COMM.allreduce(fem.assemble_scalar(fem.form(grad[i, j] * ufl.dx))) for j in (0, 1)]
+                     for i in (0, 1)]) / UNIT.area
+    assert np.max(np.abs(mean - [[0.0, UNIT.shear_rate], [0.0, 0.0]])) < 1e-10 * UNIT.shear_rate, mean
+    assert np.max(np.abs(s.u.x.array)) > UNIT.shear_rate * 0.3  # a real flow, not a zero solution
+
+
 def test_a_centre_above_the_frame_and_its_wrapped_image_are_the_same_particle(unit16):
     """Rings built from a centre above Γ3 or from its Lees–Edwards image give the same solve;
     only the particle velocity differs, by exactly the jump f = γ̇H e_x."""
