@@ -97,6 +97,17 @@ def run_name(wi: float, t_end: float, nx: str, dt: str, rep: str, seed: int | No
     return f"{prefix}nx{nx}_dt{dt}_{rep}" + ("" if seed is None else f"_seed{seed}")
 
 
+def wi2_case(wi: float, t_end: float, nx: int, dt: float, rep: str, seed: int | None) -> dict:
+    """The case of one run: the demo's ten disks (or those placed with ``seed``) in representation
+    ``rep``, without the two-grid estimate, with the repulsion range of nx = 48 on every mesh."""
+    c = case(wi, ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed), nx, dt, t_end, 20, log=rep.startswith("log"))
+    c["solver"]["projected_gradient"] = rep.endswith("G")
+    c["solver"]["implicit_relaxation"] = rep == "logI"
+    c["accuracy"] = {"two_grid": False}
+    c["repulsion"]["range"] = nx / 48  # the same physical range on every mesh: the demo's one element at nx = 48
+    return c
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="*", default=["48:0.0125:log", "48:0.0125:c"])
@@ -118,14 +129,8 @@ def main() -> None:
         if rep not in REPRESENTATIONS:
             ap.error(f"--runs {spec}: the representation must be one of {', '.join(REPRESENTATIONS)}")
         for seed in ([] if args.without_demo else [None]) + args.seeds:
-            particles = ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed)
-            c = case(args.wi, particles, int(nx), float(dt), args.t_end, 20, log=rep.startswith("log"))
-            c["solver"]["projected_gradient"] = rep.endswith("G")
-            c["solver"]["implicit_relaxation"] = rep == "logI"
-            c["accuracy"] = {"two_grid": False}
-            # the same physical repulsion range on every mesh: the demo's one element at nx = 48
-            c["repulsion"]["range"] = int(nx) / 48
-            cases[run_name(args.wi, args.t_end, nx, dt, rep, seed)] = c
+            cases[run_name(args.wi, args.t_end, nx, dt, rep, seed)] = wi2_case(args.wi, args.t_end, int(nx), float(dt),
+                                                                               rep, seed)
     codes = ({name: 0 if (root / name / "summary.json").exists() else 1 for name in cases} if args.report
              else run_cases(cases, root, workers=args.workers, reuse_complete=True))  # finished runs are kept
     rows, series = [], {}
