@@ -38,9 +38,8 @@ import ufl  # noqa: E402
 from dolfinx import fem  # noqa: E402
 from dolfinx.mesh import compute_midpoints  # noqa: E402
 from mpi4py import MPI  # noqa: E402
-from scipy import stats  # noqa: E402
-
-from viscoelastic_wi2 import run_name, wi2_case  # noqa: E402
+from viscoelastic_wi2 import after_start_up, run_name, wi2_case  # noqa: E402
+from viscoelastic_wi2_ensemble import mean_statistics  # noqa: E402
 
 import bpf.app.simulation as simulation  # noqa: E402
 from bpf.app.case import dumps, validate  # noqa: E402
@@ -91,12 +90,13 @@ class RegionSampler:
                             image_shifts(sim.frame, shift)) / sim.problem.h
         row = {"t": t}
         for name, (low, high) in REGIONS.items():
+            mask = (s >= low) & (s < high)
             f = self.indicator[name]
-            f.x.array[self.dofs] = (s >= low) & (s < high)
+            f.x.array[self.dofs] = mask
             f.x.scatter_forward()
             for part, form in zip(("sigma_xy_polymer", "n1_polymer"), self.forms[name]):
                 row[f"{name}_{part}"] = comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM) / sim.frame.area
-            row[f"{name}_cells"] = comm.allreduce(int(np.count_nonzero((s >= low) & (s < high))), op=MPI.SUM)
+            row[f"{name}_cells"] = comm.allreduce(int(np.count_nonzero(mask)), op=MPI.SUM)
         total = sim.conformation.mean_polymer_stress()
         row["sigma_xy_polymer"], row["n1_polymer"] = float(total[0, 1]), float(total[0, 0] - total[1, 1])
         self.rows.append(row)
@@ -142,9 +142,8 @@ def summarise(name: str) -> dict[str, float] | None:
             out[f"{region}_{part}"] = float(np.mean(r[f"{region}_{part}"]))
     for region in REGIONS:
         out[f"{region}_cells"] = float(np.mean(r[f"{region}_cells"]))
-    bulk = read_series(ROOT / name / "bulk.csv")
-    late = bulk["t"] >= T0 - 1e-9
-    out["mean_sigma_xy_4_end"], out["mean_n1_4_end"] = float(np.mean(bulk["sigma_xy"][late])), float(np.mean(bulk["n1"][late]))
+    late = after_start_up(read_series(ROOT / name / "bulk.csv"), T0)  # the totals, as in the wi2 CSV
+    out["mean_sigma_xy_4_end"], out["mean_n1_4_end"] = late["mean_sigma_xy_4_end"], late["mean_n1_4_end"]
     return out
 
 
@@ -173,13 +172,11 @@ def report(args: argparse.Namespace) -> None:
         for part, total in (("sigma_xy_polymer", "mean_sigma_xy_4_end"), ("n1_polymer", "mean_n1_4_end")):
             for region in [*REGIONS, None]:
                 key = part if region is None else f"{region}_{part}"
-                g = np.array([(by[nx, dt, "c", s][key] - by[nx, dt, "log", s][key]) / by[nx, dt, "c", s][total]
-                              for s in seeds])
-                se = g.std(ddof=1) / np.sqrt(len(g))
-                p = 2 * stats.t.sf(abs(g.mean() / se), len(g) - 1) if se > 0 else 0.0
+                g = mean_statistics(np.array([(by[nx, dt, "c", s][key] - by[nx, dt, "log", s][key])
+                                              / by[nx, dt, "c", s][total] for s in seeds]))
                 share = np.mean([by[nx, dt, "c", s][key] / by[nx, dt, "c", s][part] for s in seeds])
-                print(f"  {part:17s} {region or 'all':12s} {100 * g.mean():+6.2f} ± {100 * se:4.2f} % (p = {p:.2g}); "
-                      f"c's share of its ⟨τ_p⟩ {100 * share:5.1f} %")
+                print(f"  {part:17s} {region or 'all':12s} {100 * g['mean']:+6.2f} ± {100 * g['standard_error']:4.2f} % "
+                      f"(p = {g['p']:.2g}); c's share of its ⟨τ_p⟩ {100 * share:5.1f} %")
 
 
 def main() -> None:

@@ -45,7 +45,7 @@ from viscoelastic import TEN_DISKS, case, conformation_trace, ten  # noqa: E402
 from bpf.app.batch import run_cases  # noqa: E402
 from bpf.app.io import read_series, write_rows  # noqa: E402
 from bpf.app.sampling import sampling_error  # noqa: E402
-from bpf.core.frame import Frame  # noqa: E402
+from bpf.app.simulation import frame_from_case  # noqa: E402
 from bpf.particles.contact import near_contacts  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
 
@@ -77,10 +77,10 @@ def pairs_in_range(folder: Path, c: dict, t0: float = 4.0) -> float:
     """Mean over the particle rows with t ≥ t0 of the number of pairs (periodic images under the
     row's shift included, bpf.particles.contact) whose gap is below the repulsion range: how
     crowded the arrangement is, to compare the representations' stresslets."""
-    fr = c["frame"]
-    frame = Frame(fr["length"], fr["height"], fr["shear_rate"], 1.0)  # the viscosity plays no part
+    frame = frame_from_case(c)
     shapes = [Ellipse(*q["semi_axes"]) for q in c["particle"]]
-    reach = c["repulsion"]["range"] * fr["length"] / c["mesh"]["nx"]  # range in elements, as bpf.app.simulation
+    h = min(frame.length / c["mesh"]["nx"], frame.height / c["mesh"]["ny"])  # the range is in elements h, as in a run
+    reach = c["repulsion"]["range"] * h
     rows = read_series(folder / "particles.csv")
     counts = []
     for t in np.unique(rows["t"][rows["t"] >= t0 - 1e-9]):
