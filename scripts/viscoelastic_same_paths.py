@@ -1,0 +1,270 @@
+"""The ten-disk representations' gap along the same particle paths (issue 13).
+
+Beyond the start-up at Wi = 1 evolving c and log c give ⟨σ_xy⟩ 5 % apart over t ∈ [4, 10]
+(scripts/viscoelastic_wi2_ensemble.py): the polymer part ⟨τ_p⟩ and the rest, the rings'
+stresslet. Free disks in the two representations follow different paths (the dynamics is
+chaotic), so part of the gap may be the microstructure and not the stress the representations
+compute for one arrangement. This script separates the two: it reruns the *follower*
+representation with the disks moved along the paths of a finished *leader* run (its
+particles.csv, exact to the last digit) instead of by their own velocities, so that both compute
+the stress of the very same arrangements at every step. The follower still solves the force- and
+torque-free velocities (written to its particles.csv), and its conformation is advected by its own
+velocity field; only the centres and angles are the leader's (a hook on Kinematics.wrap, called
+once per step after the AB2 advance, sets them from the leader's row of the next step).
+
+The leaders are viscoelastic_wi2.py's runs (out/viscoelastic_wi2/<name>, the same case,
+wi2_case); a missing one is run first. With the leader's representation as the follower, the run
+reproduces the leader's series (checked by ``--check`` over t ≤ 1: the hook changes nothing
+when the paths are a run's own).
+
+Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--follower log]
+          [--nx 48] [--dt 0.0125] [--seeds 1 2 3 [--without-demo]] [--wi 1] [--t-end 10]
+          (the followers one after the other in this process, one BLAS thread)
+          [--leader-nx 48] (the followers on mesh --nx along the paths of the leader on this mesh;
+          --follower may then be the leader's representation: a convergence study on fixed paths)
+      docker/run python3 scripts/viscoelastic_same_paths.py --check [--nx 48]
+      docker/run python3 scripts/viscoelastic_same_paths.py --report [--meshes 48 64 96] [same options]
+          (results/viscoelastic_same_paths_<leader><leader nx>.csv, one row per run along the
+          leader's paths; the c − log c gap over t ≥ 4 on each mesh relative to c's total, in total,
+          ⟨τ_p⟩ and the rest, beside the free runs' gap from results/viscoelastic_wi2.csv, and each
+          representation's change from mesh to mesh, mean ± standard error over configurations)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+from pathlib import Path
+
+# one BLAS thread: two of these processes side by side fill the 2-core machine (as bpf.app.batch's
+# workers); set before numpy loads OpenBLAS
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from viscoelastic_wi2 import after_start_up, run_name, wi2_case  # noqa: E402
+from viscoelastic_wi2_ensemble import mean_statistics  # noqa: E402
+
+from bpf.app.batch import run_cases  # noqa: E402
+from bpf.app.case import dumps, validate  # noqa: E402
+from bpf.app.cli import main as bpf_main  # noqa: E402
+from bpf.app.io import read_series, write_rows  # noqa: E402
+from bpf.particles import timeint  # noqa: E402
+
+LEADERS = Path("out/viscoelastic_wi2")
+ROOT = Path("out/viscoelastic_same_paths")
+T0 = 4.0
+
+
+def recorded_paths(folder: Path) -> dict[str, np.ndarray]:
+    """The leader's centres (steps, N, 2), angles and crossings (steps, N) and times (steps,)."""
+    rows = read_series(folder / "particles.csv")
+    n = int(rows["id"].max()) + 1
+    steps = len(rows["t"]) // n
+    if steps * n != len(rows["t"]) or np.any(rows["id"].reshape(steps, n) != np.arange(n)):
+        raise SystemExit(f"{folder / 'particles.csv'}: not one row per particle and step")
+    shape = (steps, n)
+    return {"t": rows["t"].reshape(shape)[:, 0], "X": np.stack([rows["x"].reshape(shape), rows["y"].reshape(shape)], -1),
+            "theta": rows["theta"].reshape(shape), "crossings": rows["crossings"].reshape(shape).astype(np.int64)}
+
+
+def follow(name: str, c: dict, paths: dict[str, np.ndarray]) -> int:
+    """Run case ``c`` into ROOT/name with the particles set to ``paths`` after every step."""
+    folder = ROOT / name
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "input.toml").write_text(dumps(validate(c)))
+    wrap = timeint.Kinematics.wrap
+    step = [0]
+    drift = []  # how far the follower's own AB2 step would have moved each centre from the leader's
+
+    def hooked(self: timeint.Kinematics, frame, shift: float) -> np.ndarray:
+        n = wrap(self, frame, shift)
+        step[0] += 1
+        j = step[0]
+        if j >= len(paths["t"]):
+            raise SystemExit(f"{name}: the leader's paths end at step {len(paths['t']) - 1}")
+        if abs(frame.shift(paths["t"][j]) - shift) > 1e-12 * max(1.0, frame.length):
+            raise SystemExit(f"{name}: step {j} is at shift {shift!r}, the leader's row at {frame.shift(paths['t'][j])!r}")
+        d = self.X - paths["X"][j]  # a centre wrapped across an edge in one run only: the nearest image
+        m = np.round(d[:, 1] / frame.height)
+        d -= np.c_[m * frame.shift(paths["t"][j]), m * frame.height]
+        d[:, 0] -= np.round(d[:, 0] / frame.length) * frame.length
+        drift.append(float(np.max(np.hypot(d[:, 0], d[:, 1]))))
+        self.X, self.theta = paths["X"][j].copy(), paths["theta"][j].copy()
+        self.crossings = paths["crossings"][j].copy()
+        return n
+
+    timeint.Kinematics.wrap = hooked
+    try:
+        code = bpf_main(["run", str(folder / "input.toml"), "--out", str(folder), "--force", "--quiet"])
+    finally:
+        timeint.Kinematics.wrap = wrap
+    if drift:
+        np.savetxt(folder / "drift.csv", np.c_[paths["t"][1:len(drift) + 1], drift], delimiter=",",
+                   header="t,max_centre_drift", comments="")
+    print(f"{name}: exit {code}; the follower's own step would move a centre by at most {max(drift, default=0):.2e} "
+          f"from the leader's path (median {np.median(drift) if drift else 0:.2e})", flush=True)
+    return code
+
+
+def leader_folder(args: argparse.Namespace, seed: int | None, t_end: float | None = None) -> tuple[Path, dict]:
+    """The leader's run folder (run by viscoelastic_wi2's case if missing) and its case."""
+    t_end = args.t_end if t_end is None else t_end
+    name = run_name(args.wi, t_end, str(args.leader_nx), str(args.dt), args.leader, seed)
+    c = wi2_case(args.wi, t_end, args.leader_nx, args.dt, args.leader, seed)
+    if not (LEADERS / name / "summary.json").exists():
+        codes = run_cases({name: c}, LEADERS, workers=1, reuse_complete=True)
+        if codes[name] != 0:
+            raise SystemExit(f"the leader {name} did not finish (exit {codes[name]})")
+    return LEADERS / name, c
+
+
+def follower_name(args: argparse.Namespace, seed: int | None, t_end: float | None = None) -> str:
+    t_end = args.t_end if t_end is None else t_end
+    along = args.leader if args.leader_nx == args.nx else f"{args.leader}{args.leader_nx}"
+    return run_name(args.wi, t_end, str(args.nx), str(args.dt), args.follower, seed) + f"_along_{along}"
+
+
+def check(args: argparse.Namespace) -> None:
+    """The leader's representation along its own paths reproduces its series (t ≤ 1)."""
+    args.follower = args.leader
+    folder, c = leader_folder(args, None, t_end=1.0)
+    name = follower_name(args, None, t_end=1.0)
+    follow(name, c, recorded_paths(folder))
+    a, b = read_series(folder / "bulk.csv"), read_series(ROOT / name / "bulk.csv")
+    worst = max(float(np.max(np.abs(a[q] - b[q]))) for q in ("sigma_xy", "n1", "sigma_xy_polymer", "n1_polymer"))
+    print(f"{args.leader} along its own paths: {len(b['t'])} rows, largest difference from its own run {worst:.1e}")
+    if len(a["t"]) != len(b["t"]) or worst > 1e-12:
+        raise SystemExit("the hook changed the run")
+
+
+def along_name(args: argparse.Namespace, rep: str, nx: int, seed: int | None) -> Path:
+    """The folder of ``rep`` on mesh ``nx`` along the leader's paths: the leader's own run for its own."""
+    if (rep, nx) == (args.leader, args.leader_nx):
+        return LEADERS / run_name(args.wi, args.t_end, str(nx), str(args.dt), rep, seed)
+    along = args.leader if args.leader_nx == nx else f"{args.leader}{args.leader_nx}"
+    return ROOT / (run_name(args.wi, args.t_end, str(nx), str(args.dt), rep, seed) + f"_along_{along}")
+
+
+def report(args: argparse.Namespace) -> None:
+    """One row per finished run along the leader's paths (the leader's own included), then the
+    representations' gap on each mesh and each representation's change with the mesh."""
+    free = {}
+    wi2_csv = Path("results/viscoelastic_wi2.csv")
+    if wi2_csv.exists():
+        with wi2_csv.open(newline="") as f:
+            free = {r["run"]: r for r in csv.DictReader(f)}
+    configurations = ([] if args.without_demo else [None]) + args.seeds
+    rows, by = [], {}
+    for seed in configurations:
+        lead = along_name(args, args.leader, args.leader_nx, seed)
+        for nx in args.meshes:
+            for rep in ("c", "log"):
+                folder = along_name(args, rep, nx, seed)
+                if not (folder / "summary.json").exists() or not (lead / "summary.json").exists():
+                    continue
+                m = after_start_up(read_series(folder / "bulk.csv"), T0)
+                pa, pb = read_series(lead / "particles.csv"), read_series(folder / "particles.csv")
+                late = pa["t"] >= T0 - 1e-9
+                row = {"configuration": "demo" if seed is None else f"seed{seed}", "run": folder.name,
+                       "representation": rep, "nx": nx, "leader": lead.name}
+                for q in ("sigma_xy", "n1"):
+                    row[q], row[f"{q}_polymer"] = m[f"mean_{q}_4_end"], m[f"mean_{q}_polymer_4_end"]
+                    row[f"{q}_rest"] = row[q] - row[f"{q}_polymer"]
+                for q in ("u", "v", "omega"):  # the velocities solved on the same arrangements as the leader's
+                    row[f"rms_{q}_difference"] = float(np.sqrt(np.mean((pa[q][late] - pb[q][late]) ** 2)))
+                row["rms_v_leader"] = float(np.sqrt(np.mean(pa["v"][late] ** 2)))  # the disks' velocity fluctuation
+                row["mean_omega_leader"] = float(np.mean(pa["omega"][late]))
+                row["mean_omega_difference"] = float(np.mean(pb["omega"][late] - pa["omega"][late]))  # run − leader
+                drift = folder / "drift.csv"
+                row["max_centre_drift"] = float(np.max(np.loadtxt(drift, delimiter=",", skiprows=1)[:, 1])) \
+                    if drift.exists() else 0.0
+                rows.append(row)
+                by[seed, rep, nx] = row
+    if not rows:
+        raise SystemExit(f"no finished runs along the leader's paths in {ROOT}")
+    print(f"wrote {write_rows(Path(f'results/viscoelastic_same_paths_{args.leader}{args.leader_nx}.csv'), rows)}")
+
+    def table(title: str, found: dict[str, list[tuple[str, float]]]) -> None:
+        print(title)
+        for key, values in found.items():
+            x = np.array([v for _, v in values])
+            stat = mean_statistics(x) if len(x) > 1 else None
+            print(f"  {key:24s} " + (f"{100 * stat['mean']:+6.2f} ± {100 * stat['standard_error']:4.2f} % "
+                                     f"(p = {stat['p']:.2g}); " if stat else "")
+                  + ", ".join(f"{who} {100 * v:+.2f}" for who, v in values))
+
+    for r in rows:
+        if r["run"] != r["leader"]:
+            print(f"{r['run']}: its disks' velocities from the leader's on the same arrangements, rms over t ≥ {T0:g}: "
+                  f"u {r['rms_u_difference']:.1e}, v {r['rms_v_difference']:.1e}, ω {r['rms_omega_difference']:.1e}, "
+                  f"mean ω {r['mean_omega_difference']:+.1e} (the leader's {r['mean_omega_leader']:+.3f}) "
+                  f"(the leader's rms v {r['rms_v_leader']:.2f}); its own step would move a centre off the path by at "
+                  f"most {r['max_centre_drift']:.1e}")
+    name = {None: "demo"} | {s: f"seed{s}" for s in args.seeds}
+    for nx in args.meshes:  # c − log c on one mesh, the same arrangements, % of c's total
+        seeds = [s for s in configurations if (s, "c", nx) in by and (s, "log", nx) in by]
+        found: dict[str, list[tuple[str, float]]] = {}
+        for s in seeds:
+            c, lg = by[s, "c", nx], by[s, "log", nx]
+            for q in ("sigma_xy", "n1"):
+                for part in ("", "_polymer", "_rest"):
+                    found.setdefault(f"{q}{part}", []).append((name[s], (c[q + part] - lg[q + part]) / c[q]))
+                own = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), "c", s))
+                other = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), "log", s))
+                if own and other and nx == args.leader_nx:  # the free runs' gap, each on its own paths
+                    tot = f"mean_{q}_4_end"
+                    found.setdefault(f"free runs: {q}", []).append(
+                        (name[s], (float(own[tot]) - float(other[tot])) / float(own[tot])))
+        if seeds:
+            table(f"nx = {nx}: c − log c along {args.leader}{args.leader_nx}'s paths, t ≥ {T0:g}, relative to c's total", found)
+    for rep in ("c", "log"):  # each representation's change with the mesh along the same paths
+        for coarse, fine in zip(args.meshes, args.meshes[1:]):
+            seeds = [s for s in configurations if (s, rep, coarse) in by and (s, rep, fine) in by]
+            found = {}
+            for s in seeds:
+                a_, b_ = by[s, rep, coarse], by[s, rep, fine]
+                for q in ("sigma_xy", "n1"):
+                    for part in ("", "_polymer", "_rest"):
+                        found.setdefault(f"{q}{part}", []).append((name[s], (b_[q + part] - a_[q + part]) / a_[q]))
+            if seeds:
+                table(f"{rep}: nx = {coarse} → {fine} along the same paths, change relative to nx = {coarse}'s total", found)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--leader", choices=("c", "log"), default="c", help="the representation whose paths are followed")
+    ap.add_argument("--follower", choices=("c", "log"), default="log", help="the representation run along them")
+    ap.add_argument("--nx", type=int, default=48, help="the followers' mesh")
+    ap.add_argument("--leader-nx", type=int, help="the leader's mesh (default: the followers'): the same paths "
+                    "followed on other meshes, a convergence study without the paths' own change")
+    ap.add_argument("--dt", type=float, default=0.0125)
+    ap.add_argument("--seeds", type=int, nargs="*", default=[1, 2, 3], help="the configurations besides the demo's")
+    ap.add_argument("--without-demo", action="store_true", help="only the seeds' configurations")
+    ap.add_argument("--wi", type=float, default=1.0)
+    ap.add_argument("--t-end", type=float, default=10.0)
+    ap.add_argument("--meshes", type=int, nargs="+", help="--report: the meshes to tabulate (default: --nx)")
+    ap.add_argument("--check", action="store_true", help="the leader along its own paths to t = 1 reproduces its run")
+    ap.add_argument("--report", action="store_true", help="only tabulate the runs already made")
+    args = ap.parse_args()
+    args.leader_nx = args.leader_nx or args.nx
+    args.meshes = args.meshes or [args.nx]
+    if args.check:
+        check(args)
+        return
+    if args.leader == args.follower and args.leader_nx == args.nx:
+        ap.error("--leader and --follower are the same representation on the same mesh (that is --check)")
+    if args.report:
+        report(args)
+        return
+    for seed in ([] if args.without_demo else [None]) + args.seeds:
+        folder, _ = leader_folder(args, seed)
+        code = follow(follower_name(args, seed), wi2_case(args.wi, args.t_end, args.nx, args.dt, args.follower, seed),
+                      recorded_paths(folder))
+        if code == 130:  # stopped by a signal (bpf.app.cli): stop here, not only this run
+            raise SystemExit(code)
+
+
+if __name__ == "__main__":
+    main()
