@@ -102,6 +102,28 @@ def test_solver_failure_mid_run_keeps_the_series_and_a_checkpoint(tmp_path, monk
     assert list(read_series(tmp_path / "bulk.csv")["step"]) == list(range(21))
 
 
+def test_a_run_into_a_finished_runs_folder_drops_its_summary_until_it_ends(tmp_path, monkeypatch):
+    """summary.json marks a finished run (bpf.app.batch reuses such folders): a new run into the
+    folder that stops early must not leave the old one's beside its own partial series."""
+    case = validate(BASE | {"time": {"dt": 0.05, "t_end": 0.2}})
+    Simulation(case, COMM).run(tmp_path, progress=False)
+    assert (tmp_path / "summary.json").exists()
+    (tmp_path / "stopped.txt").write_text("an earlier run's stop\n")
+    real, calls = bpf.core.system.MumpsSolver.solve, {"n": 0}
+
+    def failing(*args, **kw):
+        calls["n"] += 1
+        if calls["n"] >= 3:  # step 2 of the second run fails, and so does its retry
+            raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234")
+        return real(*args, **kw)
+
+    monkeypatch.setattr(bpf.core.system.MumpsSolver, "solve", failing)
+    with pytest.raises(SolverError, match="the series up to step 1"):
+        Simulation(validate(BASE | {"time": {"dt": 0.025, "t_end": 0.2}}), COMM).run(tmp_path, progress=False)
+    assert not (tmp_path / "summary.json").exists() and not (tmp_path / "stopped.txt").exists()
+    assert list(read_series(tmp_path / "bulk.csv")["step"]) == [0, 1]
+
+
 def test_non_finite_data_is_a_solver_error_not_nans():
     problem = FrameProblem(COMM, Frame(1.0, 1.0, 1.0, 1.0), 4, 4)
     problem.rhs_u[:] = np.nan

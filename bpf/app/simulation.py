@@ -490,6 +490,8 @@ class Simulation:
         elif comm.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
             (out / "case.toml").write_text(dumps(self.case))
+            for stale in ("summary.json", "stopped.txt"):  # an earlier run's, in a folder run again:
+                (out / stale).unlink(missing_ok=True)  # until this run ends the folder holds no finished run
         comm.barrier()
         outputs = RunOutputs.open(self, out, start if restart else None)
         bar = None
