@@ -86,10 +86,8 @@ def follow(name: str, c: dict, paths: dict[str, np.ndarray]) -> int:
             raise SystemExit(f"{name}: the leader's paths end at step {len(paths['t']) - 1}")
         if abs(frame.shift(paths["t"][j]) - shift) > 1e-12 * max(1.0, frame.length):
             raise SystemExit(f"{name}: step {j} is at shift {shift!r}, the leader's row at {frame.shift(paths['t'][j])!r}")
-        d = self.X - paths["X"][j]  # a centre wrapped across an edge in one run only: the nearest image
-        m = np.round(d[:, 1] / frame.height)
-        d -= np.c_[m * frame.shift(paths["t"][j]), m * frame.height]
-        d[:, 0] -= np.round(d[:, 0] / frame.length) * frame.length
+        # the nearest image of the difference (a centre may have wrapped across an edge in one run only)
+        d = frame.wrap(self.X - paths["X"][j] + frame.center, shift)[0] - frame.center
         drift.append(float(np.max(np.hypot(d[:, 0], d[:, 1]))))
         self.X, self.theta = paths["X"][j].copy(), paths["theta"][j].copy()
         self.crossings = paths["crossings"][j].copy()
@@ -120,10 +118,13 @@ def leader_folder(args: argparse.Namespace, seed: int | None, t_end: float | Non
     return LEADERS / name, c
 
 
-def follower_name(args: argparse.Namespace, seed: int | None, t_end: float | None = None) -> str:
-    t_end = args.t_end if t_end is None else t_end
-    along = args.leader if args.leader_nx == args.nx else f"{args.leader}{args.leader_nx}"
-    return run_name(args.wi, t_end, str(args.nx), str(args.dt), args.follower, seed) + f"_along_{along}"
+def follower_name(args: argparse.Namespace, seed: int | None, t_end: float | None = None, rep: str | None = None,
+                  nx: int | None = None) -> str:
+    """The run of ``rep`` (default: the follower) on mesh ``nx`` (default: the followers') along the
+    leader's paths: its name suffixed with _along_<leader>, and the leader's mesh if it differs."""
+    t_end, rep, nx = args.t_end if t_end is None else t_end, rep or args.follower, nx or args.nx
+    along = args.leader if args.leader_nx == nx else f"{args.leader}{args.leader_nx}"
+    return run_name(args.wi, t_end, str(nx), str(args.dt), rep, seed) + f"_along_{along}"
 
 
 def check(args: argparse.Namespace) -> None:
@@ -143,8 +144,7 @@ def along_name(args: argparse.Namespace, rep: str, nx: int, seed: int | None) ->
     """The folder of ``rep`` on mesh ``nx`` along the leader's paths: the leader's own run for its own."""
     if (rep, nx) == (args.leader, args.leader_nx):
         return LEADERS / run_name(args.wi, args.t_end, str(nx), str(args.dt), rep, seed)
-    along = args.leader if args.leader_nx == nx else f"{args.leader}{args.leader_nx}"
-    return ROOT / (run_name(args.wi, args.t_end, str(nx), str(args.dt), rep, seed) + f"_along_{along}")
+    return ROOT / follower_name(args, seed, rep=rep, nx=nx)
 
 
 def report(args: argparse.Namespace) -> None:
@@ -159,14 +159,17 @@ def report(args: argparse.Namespace) -> None:
     rows, by = [], {}
     for seed in configurations:
         lead = along_name(args, args.leader, args.leader_nx, seed)
+        if not (lead / "summary.json").exists():
+            continue
+        pa = read_series(lead / "particles.csv")  # the leader's paths and velocities, once per configuration
+        late = pa["t"] >= T0 - 1e-9
         for nx in args.meshes:
             for rep in ("c", "log"):
                 folder = along_name(args, rep, nx, seed)
-                if not (folder / "summary.json").exists() or not (lead / "summary.json").exists():
+                if not (folder / "summary.json").exists():
                     continue
                 m = after_start_up(read_series(folder / "bulk.csv"), T0)
-                pa, pb = read_series(lead / "particles.csv"), read_series(folder / "particles.csv")
-                late = pa["t"] >= T0 - 1e-9
+                pb = read_series(folder / "particles.csv")
                 row = {"configuration": "demo" if seed is None else f"seed{seed}", "run": folder.name,
                        "representation": rep, "nx": nx, "leader": lead.name}
                 for q in ("sigma_xy", "n1"):
