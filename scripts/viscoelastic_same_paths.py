@@ -55,6 +55,7 @@ from bpf.particles import timeint  # noqa: E402
 LEADERS = Path("out/viscoelastic_wi2")
 ROOT = Path("out/viscoelastic_same_paths")
 T0 = 4.0
+TEXT_COLUMNS = ("configuration", "run", "representation", "leader")
 
 
 def recorded_paths(folder: Path) -> dict[str, np.ndarray]:
@@ -156,18 +157,28 @@ def report(args: argparse.Namespace) -> None:
         with wi2_csv.open(newline="") as f:
             free = {r["run"]: r for r in csv.DictReader(f)}
     configurations = ([] if args.without_demo else [None]) + args.seeds
-    rows, by = [], {}
+    out_csv = Path(f"results/viscoelastic_same_paths_{args.leader}{args.leader_nx}.csv")
+    recorded = {}  # the rows of runs made on another machine (out/ is not kept): taken as they were written
+    if out_csv.exists():
+        with out_csv.open(newline="") as f:
+            recorded = {r["run"]: {k: v if k in TEXT_COLUMNS else (int(v) if k == "nx" else float(v))
+                                   for k, v in r.items()} for r in csv.DictReader(f)}
+    rows, by, reused = [], {}, []
     for seed in configurations:
         lead = along_name(args, args.leader, args.leader_nx, seed)
-        if not (lead / "summary.json").exists():
-            continue
-        pa = read_series(lead / "particles.csv")  # the leader's paths and velocities, once per configuration
-        late = pa["t"] >= T0 - 1e-9
+        pa = None
         for nx in args.meshes:
             for rep in ("c", "log"):
                 folder = along_name(args, rep, nx, seed)
-                if not (folder / "summary.json").exists():
+                if not (folder / "summary.json").exists() or not (lead / "summary.json").exists():
+                    if folder.name in recorded:
+                        rows.append(recorded[folder.name])
+                        by[seed, rep, nx] = recorded[folder.name]
+                        reused.append(folder.name)
                     continue
+                if pa is None:  # the leader's paths and velocities, once per configuration
+                    pa = read_series(lead / "particles.csv")
+                    late = pa["t"] >= T0 - 1e-9
                 m = after_start_up(read_series(folder / "bulk.csv"), T0)
                 pb = read_series(folder / "particles.csv")
                 row = {"configuration": "demo" if seed is None else f"seed{seed}", "run": folder.name,
@@ -187,7 +198,9 @@ def report(args: argparse.Namespace) -> None:
                 by[seed, rep, nx] = row
     if not rows:
         raise SystemExit(f"no finished runs along the leader's paths in {ROOT}")
-    print(f"wrote {write_rows(Path(f'results/viscoelastic_same_paths_{args.leader}{args.leader_nx}.csv'), rows)}")
+    print(f"wrote {write_rows(out_csv, rows)}")
+    if reused:
+        print(f"{len(reused)} rows of runs not in {ROOT} (nor their leader's) kept from {out_csv}: " + ", ".join(reused))
 
     def table(title: str, found: dict[str, list[tuple[str, float]]]) -> None:
         print(title)
