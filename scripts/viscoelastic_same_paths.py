@@ -251,7 +251,8 @@ def report(args: argparse.Namespace) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--leader", choices=("c", "log"), default="c", help="the representation whose paths are followed")
-    ap.add_argument("--follower", choices=("c", "log"), default="log", help="the representation run along them")
+    ap.add_argument("--follower", choices=("c", "log", "logN"), default="log",
+                    help="the representation run along them (logN: log with solver.log_stress = \"nodal\")")
     ap.add_argument("--nx", type=int, default=48, help="the followers' mesh")
     ap.add_argument("--leader-nx", type=int, help="the leader's mesh (default: the followers'): the same paths "
                     "followed on other meshes, a convergence study without the paths' own change")

@@ -21,7 +21,8 @@ Run:  docker/run python3 scripts/viscoelastic_wi2.py [--runs nx:dt:rep ...] [--w
                                                    [--report]
       (default runs: 48:0.0125:log 48:0.0125:c; rep is c or log, with a trailing G (cG, logG) for
       the constitutive equation with DEVSS-G's projected gradient, solver.projected_gradient, and
-      logI for the log-conformation with its relaxation implicit, solver.implicit_relaxation; another
+      logI for the log-conformation with its relaxation implicit, solver.implicit_relaxation, logN
+      for the log-conformation with the nodal stress, solver.log_stress = "nodal"; another
       --wi or --t-end prefixes the run's name with wi<Wi>_t<t_end>_; --seeds runs each also on the
       ten disks placed with those seeds of bpf.particles.placement.random_configuration instead of
       the demo's configuration, suffixing the name with _seed<S>, and prints the representations'
@@ -50,7 +51,7 @@ from bpf.particles.contact import near_contacts  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
 
 T_END = 8.0
-REPRESENTATIONS = ("c", "log", "cG", "logG", "logI")
+REPRESENTATIONS = ("c", "log", "cG", "logG", "logI", "logN")
 
 
 def after_start_up(bulk: dict[str, np.ndarray], t0: float = 4.0) -> dict[str, float]:
@@ -103,6 +104,8 @@ def wi2_case(wi: float, t_end: float, nx: int, dt: float, rep: str, seed: int | 
     c = case(wi, ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed), nx, dt, t_end, 20, log=rep.startswith("log"))
     c["solver"]["projected_gradient"] = rep.endswith("G")
     c["solver"]["implicit_relaxation"] = rep == "logI"
+    if rep == "logN":
+        c["solver"]["log_stress"] = "nodal"
     c["accuracy"] = {"two_grid": False}
     c["repulsion"]["range"] = nx / 48  # the same physical range on every mesh: the demo's one element at nx = 48
     return c

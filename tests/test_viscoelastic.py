@@ -56,6 +56,7 @@ def run_sim(sim: Simulation, out) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("frame, solver", [((1.3, 0.9, 1.7), {}), ((0.7, 1.6, -0.6), {}),
                                            ((1.3, 0.9, 1.7), {"log_conformation": True}),
                                            ((0.7, 1.6, -0.6), {"log_conformation": True, "implicit_relaxation": True}),
+                                           ((0.7, 1.6, -0.6), {"log_conformation": True, "log_stress": "nodal"}),
                                            ((0.7, 1.6, -0.6), {"devss_viscosity": 0.7, "projected_gradient": True}),
                                            ((1.3, 0.9, 1.7), {"devss_viscosity": 0.7, "devss_projection": "lagged"})])
 def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, frame, solver):
@@ -64,7 +65,8 @@ def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, fr
     conformation stays uniform (the DG and image couplings are exact for it), so only the BDF2
     error remains: the errors fall as Δt², and the polymer part is the multipliers' total less the
     solvent's η_s γ̇ to round-off. The same for the log-conformation (ψ = log c uniform too; also
-    with its relaxation linearised about ψ*),
+    with its relaxation linearised about ψ*, and with the nodal stress, which a step that left it
+    stale would put a step behind: first order),
     with DEVSS and DEVSS-G's G together (D_h = D and G = ∇u for a uniform gradient), and with lagged
     DEVSS (D_h of the last velocity is D for a steady uniform shear)."""
     fluid = fluid_from_parameters(OLDROYD_B)
@@ -108,6 +110,36 @@ def test_smallest_conformation_eigenvalue_over_the_frame(log):
     if not log:
         assert low.min() < 0 < low.max()  # the check sees a field that is not positive definite
     assert conf.min_eigenvalue() == pytest.approx(expected, rel=1e-13)
+
+
+def test_nodal_log_stress_is_the_mean_of_the_nodes_exponentials():
+    """solver.log_stress = "nodal": ⟨τ_p⟩ is (η_p/λ)(⟨I_h e^ψ⟩ − I), the frame mean of the bilinear
+    interpolants of each element's nodal e^ψ, i.e. the mean of its four vertices' e^ψ on the
+    rectangles (scipy's expm of the gathered nodal ψ, on any number of ranks). The pointwise
+    stress e^(ψ_h) of the same rough field has the smaller trace: tr e^ψ is convex in ψ, so the
+    exponential of an interpolant lies below the interpolant of exponentials (Jensen)."""
+    import scipy.linalg
+
+    from bpf.core.conformation import cell_values
+
+    frame, fluid = Frame(1.3, 0.9, 1.0, 1.0), OldroydB(0.5, 0.7, 0.8)
+    pb = FrameProblem(COMM, frame, 6, 4)
+    stress = {}
+    for nodal in (False, True):
+        conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, log=True, nodal_stress=nodal)
+        rng = np.random.default_rng(11)  # the same field on every rank, by the dofs' coordinates
+        conf.c.interpolate(lambda x: np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]), 0.8 * np.cos(4 * x[0] + x[1]),
+                                                1.2 * x[0] * x[1] - 0.5]))
+        conf.c.x.array[:] += 0.3 * rng.standard_normal(conf.c.x.array.shape)  # rough, and discontinuous
+        conf.c.x.scatter_forward()
+        psi = cell_values(conf.c)[:, :, 2:]  # (cells, 4 vertices, (xx, xy, yy)), gathered
+        stress[nodal] = conf.mean_polymer_stress()
+        conf.destroy()
+    e = np.array([[scipy.linalg.expm(np.array([[a, b], [b, d]])) for a, b, d in cell] for cell in psi])
+    mean = e.mean(axis=(0, 1))  # equal rectangles: each element's mean of I_h e^ψ is its vertices' mean
+    expected = fluid.eta_p / fluid.lam * (mean - np.eye(2))
+    assert np.max(np.abs(stress[True] - expected)) < 1e-12 * np.max(np.abs(expected)), (stress[True], expected)
+    assert np.trace(stress[False]) < np.trace(stress[True]) - 0.05 * abs(np.trace(stress[True]))
 
 
 def test_a_run_that_lost_positive_definiteness_says_when():
@@ -515,17 +547,21 @@ def test_two_grid_error_bars_carry_their_own_conformation(shared):
     ({"model": "newtonian", "viscosity": 1.0, "solvent_viscosity": None, "polymer_viscosity": None,
       "relaxation_time": None, "projected": True}, "solver.projected_gradient = true needs a viscoelastic [fluid]"),
     ({"implicit": True}, "solver.implicit_relaxation = true is a form of the log-conformation"),
+    ({"log_stress": "nodal"}, "solver.log_stress = \"nodal\" is a form of the log-conformation"),
+    ({"log": True, "log_stress": "nodes"}, "solver.log_stress must be one of pointwise, nodal, got 'nodes' "
+                                           "(did you mean 'nodal'?)"),
     ({"devss": 0.5, "projection": "continous"}, "solver.devss_projection must be one of continuous, discontinuous, "
                                                 "lagged, got 'continous' (did you mean 'continuous'?)"),
 ])
 def test_bad_viscoelastic_tables_are_named(change, message):
     fluid = {k: v for k, v in dict(copy.deepcopy(OLDROYD_B), **change).items()
-             if v is not None and k not in ("devss", "log", "projected", "projection", "implicit")}
+             if v is not None and k not in ("devss", "log", "projected", "projection", "implicit", "log_stress")}
     solver = {"devss_viscosity": change["devss"]} if "devss" in change else {}
     solver.update({"devss_projection": change["projection"]} if "projection" in change else {})
     solver.update({"log_conformation": change["log"]} if "log" in change else {})
     solver.update({"projected_gradient": change["projected"]} if "projected" in change else {})
     solver.update({"implicit_relaxation": change["implicit"]} if "implicit" in change else {})
+    solver.update({"log_stress": change["log_stress"]} if "log_stress" in change else {})
     raw = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "mesh": {"nx": 4, "ny": 4},
            "time": {"dt": 0.1, "t_end": 0.1}, "fluid": fluid, "solver": solver}
     with pytest.raises(CaseError) as err:
@@ -539,11 +575,11 @@ def test_log_conformation_rate_is_the_derivative_of_log_c(psi):
     """The closed-form decomposition (bpf.core.conformation.log_rate) against the chain rule: for
     c = e^ψ moving by ċ = ∇u c + c ∇uᵀ + f(c)/λ, dψ/dt = d(log c)[ċ] by central differences of
     scipy's matrix logarithm; e^ψ against scipy's expm. Generic, equal (ψ ∝ I), nearly equal and
-    strongly anisotropic eigenvalues."""
+    strongly anisotropic eigenvalues; the nodal e^ψ (``exp_symmetric``) too."""
     import scipy.linalg
     from dolfinx import mesh as dmesh
 
-    from bpf.core.conformation import exp_tensor, log_rate
+    from bpf.core.conformation import exp_symmetric, exp_tensor, log_rate
 
     fluid = Giesekus(0.5, 0.5, 0.7, 0.3)
     m = dmesh.create_unit_square(MPI.COMM_SELF, 1, 1, dmesh.CellType.quadrilateral)
@@ -561,6 +597,8 @@ def test_log_conformation_rate_is_the_derivative_of_log_c(psi):
     e = fem.Expression(ufl.as_vector([exp_tensor(fem.Constant(m, P))[i, j] for i, j in ((0, 0), (0, 1), (1, 1))]),
                        np.array([[0.5, 0.5]])).eval(m, np.array([0], dtype=np.int32)).ravel()
     assert e == pytest.approx([c[0, 0], c[0, 1], c[1, 1]], rel=1e-12, abs=1e-12)
+    nodal = np.array(exp_symmetric(*np.array([P[0, 0], P[0, 1], P[1, 1]])))
+    assert nodal == pytest.approx([c[0, 0], c[0, 1], c[1, 1]], rel=1e-13, abs=1e-13 * np.max(np.abs(c)))
 
 
 @pytest.mark.parametrize("alpha", [0.0, 0.3])

@@ -19,6 +19,7 @@ from bpf.fluids import FLUID_SCHEMA, VISCOELASTIC_MODELS
 #: the fluid iterations of a nonlinear law (bpf.core.nonlinear)
 FLUID_ITERATIONS = ("newton", "picard")
 DEVSS_PROJECTIONS = ("continuous", "discontinuous", "lagged")  # solver.devss_projection (bpf.core.devss)
+LOG_STRESSES = ("pointwise", "nodal")  # solver.log_stress (bpf.core.conformation)
 TIME_SCHEMES = ("ab2", "ab3")  # time.scheme (bpf.particles.timeint)
 
 
@@ -75,6 +76,9 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
                                           "positive definite at any Weissenberg number, instead of c itself"),
         "implicit_relaxation": (bool, False, "log_conformation: the relaxation term linearised about the extrapolated ψ* "
                                              "(second order, implicit where c is nearly singular) instead of explicit"),
+        "log_stress": (str, "pointwise", "log_conformation: the polymer stress of e^ψ at each quadrature point of the "
+                                         "interpolated ψ (pointwise), or of the bilinear interpolant of e^ψ at the "
+                                         "element's nodes (nodal; bpf/core/conformation.py)"),
         "projected_gradient": (bool, False, "a viscoelastic [fluid]: the constitutive equation sees G, the continuous "
                                             "bilinear L² projection of ∇u (DEVSS-G/DG; bpf/core/gradient.py), instead of ∇u"),
     },
@@ -352,6 +356,13 @@ def _solver(case: dict[str, Any], errors: list[str]) -> None:
     if case["solver"].get("implicit_relaxation") is True and case["solver"].get("log_conformation") is not True:
         errors.append("solver.implicit_relaxation = true is a form of the log-conformation (the c equation's relaxation "
                       "is implicit already); set solver.log_conformation = true")
+    log_stress = case["solver"].get("log_stress")
+    if isinstance(log_stress, str) and log_stress not in LOG_STRESSES:
+        errors.append(f"solver.log_stress must be one of {', '.join(LOG_STRESSES)}, got {log_stress!r}"
+                      + _suggest(log_stress, LOG_STRESSES))
+    elif log_stress == "nodal" and case["solver"].get("log_conformation") is not True:
+        errors.append("solver.log_stress = \"nodal\" is a form of the log-conformation (evolving c, c is nodal "
+                      "already); set solver.log_conformation = true")
     if isinstance(case["solver"].get("fluid_iteration"), str) and case["solver"]["fluid_iteration"] not in FLUID_ITERATIONS:
         errors.append(f"solver.fluid_iteration must be one of {', '.join(FLUID_ITERATIONS)}, got "
                       f"{case['solver']['fluid_iteration']!r}" + _suggest(case["solver"]["fluid_iteration"], FLUID_ITERATIONS))

@@ -256,7 +256,7 @@ class Simulation:
         self.conformation = self.coarse_conformation = None
         if viscoelastic:
             form = dict(log=s["log_conformation"], projected_gradient=s["projected_gradient"],
-                        implicit_relaxation=s["implicit_relaxation"])
+                        implicit_relaxation=s["implicit_relaxation"], nodal_stress=s["log_stress"] == "nodal")
             self.conformation = Conformation(self.problem.V, self.frame, self.fluid, nx, ny, self.problem.evaluator,
                                              **form)
             if self.coarse is not None:

@@ -167,19 +167,28 @@ class Conformation:
     def __init__(self, V: fem.FunctionSpace, frame: Frame, fluid: Viscoelastic, nx: int, ny: int,
                  velocity_evaluator: PointEvaluator | None = None,
                  source: Callable[[ufl.SpatialCoordinate], ufl.core.expr.Expr] | None = None,
-                 log: bool = False, projected_gradient: bool = False, implicit_relaxation: bool = False):
+                 log: bool = False, projected_gradient: bool = False, implicit_relaxation: bool = False,
+                 nodal_stress: bool = False):
         """``source(x)``: a 2×2 tensor added to the right-hand side of the constitutive equation
         (a manufactured solution's; none in a run). ``log``: evolve ψ = log c (the field ``c``
         then holds ψ; ``tensor`` is c either way). ``projected_gradient``: the stretching (and
         the log-conformation's decomposition) sees G = Π∇u*, the continuous projection of
         DEVSS-G/DG (bpf.core.gradient), instead of ∇u*. ``implicit_relaxation`` (log only): the
-        relaxation linearised about ψ* (``relaxation_jacobian``) instead of explicit at ψ*."""
+        relaxation linearised about ψ* (``relaxation_jacobian``) instead of explicit at ψ*.
+        ``nodal_stress`` (log only): c is the bilinear interpolant of e^ψ at each element's nodes
+        (``exp_symmetric``) instead of e^ψ of the interpolated ψ at each quadrature point: the same
+        nodal values, but an element that a ring cuts (ψ from 0 inside to several outside) then
+        holds the mean of its nodes' c, as evolving c would, not the smaller mean of an exponential
+        ramp; it is positive definite too (a convex combination of positive definite nodal c)."""
         mesh = V.mesh
         self.comm: MPI.Comm = mesh.comm
         self.frame, self.fluid, self.nx, self.ny = frame, fluid, int(nx), int(ny)
         self.V = V
         self.W = W = conformation_space(mesh)
         self.log = bool(log)
+        if nodal_stress and not self.log:
+            raise ValueError("nodal_stress is a form of the log-conformation (evolving c, c is nodal already)")
+        self._nodal = fem.Function(W, name="conformation") if nodal_stress else None  # I_h e^ψ
         self.c = fem.Function(W, name="log_conformation" if self.log else "conformation")
         self.c_prev = fem.Function(W)
         self._c_star = fem.Function(W)
@@ -208,7 +217,7 @@ class Conformation:
             if implicit_relaxation:
                 rate = rate + relaxation_jacobian(c_star, C - c_star, fluid)
             F = ufl.inner(history - rate, T) * ufl.dx
-            self.tensor = exp_tensor(c_n)
+            self.tensor = as_tensor(self._nodal) if self._nodal is not None else exp_tensor(c_n)
         else:
             stretch = grad_w * C + C * grad_w.T
             F = ufl.inner(history - stretch + fluid.relaxation(C, c_star) / fluid.lam, T) * ufl.dx
@@ -247,6 +256,13 @@ class Conformation:
         for f in (self.c, self.c_prev):
             f.interpolate(lambda x: np.vstack([np.full(x.shape[1], one), np.zeros(x.shape[1]), np.full(x.shape[1], one)]))
         self.u_prev, self.steps_taken = None, 0
+        self._sync_nodal()
+
+    def _sync_nodal(self) -> None:
+        """``nodal_stress``: the nodal c = e^ψ of the current ψ (ghosts included: ψ's are current)."""
+        if self._nodal is not None:
+            psi = self.c.x.array.reshape(-1, 3)
+            self._nodal.x.array.reshape(-1, 3)[:] = np.stack(exp_symmetric(psi[:, 0], psi[:, 1], psi[:, 2]), axis=1)
 
     def reset_inside(self, inside: Callable[[np.ndarray], np.ndarray]) -> int:
         """Set cᵏ and cᵏ⁻¹ to I (ψ = 0) on every owned cell whose nodes are all ``inside`` (a
@@ -261,12 +277,14 @@ class Conformation:
         for f in (self.c, self.c_prev):
             f.x.array.reshape(-1, 3)[dofs[cells].ravel()] = rest
             f.x.scatter_forward()
+        self._sync_nodal()
         return self.comm.allreduce(int(np.count_nonzero(cells)), op=MPI.SUM)
 
     # ---- what the Stokes solve and the outputs need ------------------------------------------------
 
     def stokes_rhs(self) -> np.ndarray:
         """The owned entries of −∫ τ_p(cᵏ):D(v) dA, the polymer stress in the momentum equation."""
+        self._sync_nodal()
         return assemble_owned(self._stokes_rhs)
 
     def min_eigenvalue(self) -> float:
@@ -281,11 +299,13 @@ class Conformation:
 
     def mean_polymer_stress(self) -> np.ndarray:
         """⟨τ_p⟩ = (1/|Ω|) ∫_Ω τ_p dA over the whole frame (inside the rings c stays near I)."""
+        self._sync_nodal()
         m = [self.comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) / self.frame.area for f in self._mean]
         return self.fluid.polymer_stress(np.array([[m[0], m[1]], [m[1], m[2]]]))
 
     def polymer_power(self, u: fem.Function) -> float:
         """∫ τ_p:D(u) dA, the polymer's share of the energy identity's stress power."""
+        self._sync_nodal()
         self._u.x.array[:] = u.x.array
         return self.comm.allreduce(fem.assemble_scalar(self._power), op=MPI.SUM)
 
@@ -343,6 +363,7 @@ class Conformation:
         self.c.x.scatter_forward()
         self.u_prev = u.x.array.copy()
         self.steps_taken += 1
+        self._sync_nodal()
 
     def _direct_solve(self, b: PETSc.Vec) -> int:
         """One solve of the step's matrix by MUMPS LU (the fallback when GMRES does not converge)."""
@@ -411,6 +432,7 @@ class Conformation:
         if f"{prefix}_u_prev" in data:
             set_cell_values(self._u, data[f"{prefix}_u_prev"])
             self.u_prev = self._u.x.array.copy()
+        self._sync_nodal()
 
     def destroy(self) -> None:
         self._ksp.destroy()
@@ -426,6 +448,17 @@ def symmetric_eigenvalues(xx: np.ndarray, xy: np.ndarray, yy: np.ndarray) -> tup
     """The smaller and the larger eigenvalue of symmetric 2×2 tensors given by their components."""
     mean, radius = 0.5 * (xx + yy), np.hypot(0.5 * (xx - yy), xy)
     return mean - radius, mean + radius
+
+
+def exp_symmetric(xx: np.ndarray, xy: np.ndarray, yy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The components of e^ψ of symmetric 2×2 tensors ψ = mI + (ψ − mI), m = tr ψ/2: the traceless
+    part has eigenvalues ±r, so e^ψ = e^m [cosh r I + (sinh r / r)(ψ − mI)], exact at r → 0."""
+    mean, radius = 0.5 * (xx + yy), np.hypot(0.5 * (xx - yy), xy)
+    small = radius < 1e-4
+    sinhc = np.where(small, 1 + radius**2 / 6, np.sinh(radius) / np.where(small, 1.0, radius))
+    scale = np.exp(mean)
+    return (scale * (np.cosh(radius) + sinhc * (xx - mean)), scale * sinhc * xy,
+            scale * (np.cosh(radius) + sinhc * (yy - mean)))
 
 
 def _cell_coordinates(f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
