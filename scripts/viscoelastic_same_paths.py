@@ -55,6 +55,7 @@ from bpf.particles import timeint  # noqa: E402
 LEADERS = Path("out/viscoelastic_wi2")
 ROOT = Path("out/viscoelastic_same_paths")
 T0 = 4.0
+REPRESENTATIONS = ("c", "log", "logN")  # logN: log c with solver.log_stress = "nodal"
 TEXT_COLUMNS = ("configuration", "run", "representation", "leader")
 
 
@@ -168,7 +169,7 @@ def report(args: argparse.Namespace) -> None:
         lead = along_name(args, args.leader, args.leader_nx, seed)
         pa = None
         for nx in args.meshes:
-            for rep in ("c", "log"):
+            for rep in REPRESENTATIONS:
                 folder = along_name(args, rep, nx, seed)
                 if not (folder / "summary.json").exists() or not (lead / "summary.json").exists():
                     if folder.name in recorded:
@@ -219,23 +220,25 @@ def report(args: argparse.Namespace) -> None:
                   f"(the leader's rms v {r['rms_v_leader']:.2f}); its own step would move a centre off the path by at "
                   f"most {r['max_centre_drift']:.1e}")
     name = {None: "demo"} | {s: f"seed{s}" for s in args.seeds}
-    for nx in args.meshes:  # c − log c on one mesh, the same arrangements, % of c's total
-        seeds = [s for s in configurations if (s, "c", nx) in by and (s, "log", nx) in by]
+    for nx, other in ((nx, other) for nx in args.meshes for other in REPRESENTATIONS[1:]):
+        # c − log c (or logN) on one mesh, the same arrangements, % of c's total
+        seeds = [s for s in configurations if (s, "c", nx) in by and (s, other, nx) in by]
         found: dict[str, list[tuple[str, float]]] = {}
         for s in seeds:
-            c, lg = by[s, "c", nx], by[s, "log", nx]
+            c, lg = by[s, "c", nx], by[s, other, nx]
             for q in ("sigma_xy", "n1"):
                 for part in ("", "_polymer", "_rest"):
                     found.setdefault(f"{q}{part}", []).append((name[s], (c[q + part] - lg[q + part]) / c[q]))
                 own = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), "c", s))
-                other = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), "log", s))
-                if own and other and nx == args.leader_nx:  # the free runs' gap, each on its own paths
+                free_other = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), other, s))
+                if own and free_other and nx == args.leader_nx:  # the free runs' gap, each on its own paths
                     tot = f"mean_{q}_4_end"
                     found.setdefault(f"free runs: {q}", []).append(
-                        (name[s], (float(own[tot]) - float(other[tot])) / float(own[tot])))
+                        (name[s], (float(own[tot]) - float(free_other[tot])) / float(own[tot])))
         if seeds:
-            table(f"nx = {nx}: c − log c along {args.leader}{args.leader_nx}'s paths, t ≥ {T0:g}, relative to c's total", found)
-    for rep in ("c", "log"):  # each representation's change with the mesh along the same paths
+            table(f"nx = {nx}: c − {other} along {args.leader}{args.leader_nx}'s paths, t ≥ {T0:g}, relative to c's "
+                  "total", found)
+    for rep in REPRESENTATIONS:  # each representation's change with the mesh along the same paths
         for coarse, fine in zip(args.meshes, args.meshes[1:]):
             seeds = [s for s in configurations if (s, rep, coarse) in by and (s, rep, fine) in by]
             found = {}
@@ -250,8 +253,8 @@ def report(args: argparse.Namespace) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--leader", choices=("c", "log"), default="c", help="the representation whose paths are followed")
-    ap.add_argument("--follower", choices=("c", "log", "logN"), default="log",
+    ap.add_argument("--leader", choices=REPRESENTATIONS, default="c", help="the representation whose paths are followed")
+    ap.add_argument("--follower", choices=REPRESENTATIONS, default="log",
                     help="the representation run along them (logN: log with solver.log_stress = \"nodal\")")
     ap.add_argument("--nx", type=int, default=48, help="the followers' mesh")
     ap.add_argument("--leader-nx", type=int, help="the leader's mesh (default: the followers'): the same paths "
