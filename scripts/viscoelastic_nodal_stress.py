@@ -12,16 +12,26 @@ of an element's centre to the nearest ring, disks only) and how much ψ varies a
 It explains where the two log c stresses part, not which is nearer the converged one (the runs
 with each option do that: scripts/viscoelastic_same_paths.py).
 
+``--single`` runs the single disk of scripts/viscoelastic_convergence.py (Wi = 0.5, 1, 2 on nx = 32
+and 64, Δt = 0.02) with the nodal stress and tabulates it beside that study's c and pointwise log c
+rows (results/viscoelastic_convergence.csv): one particle, where those two agree to 0.1 %.
+
 Run:  docker/run python3 scripts/viscoelastic_nodal_stress.py RUN_FOLDER ... [--csv results/viscoelastic_nodal_stress.csv]
+      docker/run python3 scripts/viscoelastic_nodal_stress.py --single [--workers 2]
+          (out/viscoelastic_nodal_stress/, results/viscoelastic_nodal_single.csv)
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 from pathlib import Path
 
 import numpy as np
+from viscoelastic_convergence import case as single_case
+from viscoelastic_convergence import disk_end, measure
 
+from bpf.app.batch import run_cases
 from bpf.app.case import load
 from bpf.app.io import read_series, write_rows
 from bpf.core.conformation import exp_symmetric
@@ -97,11 +107,47 @@ def analyse(folder: Path) -> dict:
     return out
 
 
+def single(workers: int) -> None:
+    """The single disk with the nodal stress beside viscoelastic_convergence's c and log c rows."""
+    plan = {f"disk_wi{wi:g}_nx{nx}_dt0.02_logN": (wi, nx) for wi in (0.5, 1.0, 2.0) for nx in (32, 64)}
+    cases = {}
+    for name, (wi, nx) in plan.items():
+        c = single_case("disk", wi, nx, 0.02, disk_end(wi), log=True)
+        c["solver"]["log_stress"] = "nodal"
+        cases[name] = c
+    root = Path("out/viscoelastic_nodal_stress")
+    codes = run_cases(cases, root, workers=workers, reuse_complete=True)
+    with open("results/viscoelastic_convergence.csv", newline="") as f:
+        study = {r["case"]: r for r in csv.DictReader(f)}
+    rows = []
+    for name, (wi, nx) in plan.items():
+        if codes.get(name) != 0:
+            raise SystemExit(f"{name}: did not finish (exit {codes.get(name)})")
+        m = measure(root / name, "disk", disk_end(wi))
+        c, log = study[f"disk_wi{wi:g}_nx{nx}_dt0.02"], study[f"disk_wi{wi:g}_nx{nx}_dt0.02_log"]
+        row = {"wi": wi, "nx": nx}
+        for q in ("omega", "n1", "sigma_xy"):
+            row |= {f"{q}_c": float(c[q]), f"{q}_log": float(log[q]), f"{q}_logN": m[q]}
+        rows.append(row)
+        print(f"Wi = {wi:g}, nx = {nx}: " + "; ".join(
+            f"{q} c {row[f'{q}_c']:.6f}, log {row[f'{q}_log']:.6f} ({100 * (row[f'{q}_log'] / row[f'{q}_c'] - 1):+.3f} %), "
+            f"logN {row[f'{q}_logN']:.6f} ({100 * (row[f'{q}_logN'] / row[f'{q}_c'] - 1):+.3f} %)"
+            for q in ("omega", "n1", "sigma_xy")))
+    print(f"wrote {write_rows(Path('results/viscoelastic_nodal_single.csv'), rows)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("runs", nargs="+", type=Path, help="finished log c run folders (checkpoint.npz, case.toml)")
+    ap.add_argument("runs", nargs="*", type=Path, help="finished log c run folders (checkpoint.npz, case.toml)")
     ap.add_argument("--csv", type=Path, default=Path("results/viscoelastic_nodal_stress.csv"))
+    ap.add_argument("--single", action="store_true", help="the single disk with the nodal stress (see above)")
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
+    if args.single:
+        single(args.workers)
+        return
+    if not args.runs:
+        ap.error("give finished log c run folders, or --single")
     rows = [analyse(folder) for folder in args.runs]
     for r in rows:
         bands = ", ".join(f"[{lo:+g}h, {hi:+g}h) {100 * r[f'share_{lo:+g}h_{hi:+g}h']:.0f} %" for lo, hi in BANDS)
