@@ -6,8 +6,8 @@ bilinear interpolant of the nodes' e^ψ instead. Both use the same nodal values;
 varies across an element, and since tr e^ψ is convex the pointwise mean is the smaller one
 (Jensen). This script measures that difference on finished log c runs, from the conformation in
 their checkpoint (the last step): the frame means ⟨τ_p⟩ both ways, their difference relative to
-the run's ⟨σ_xy⟩ and N1 at that step (the pointwise means checked against the run's own
-bulk.csv), how it is spread over the elements (by the signed distance
+the run's ⟨σ_xy⟩ and N1 at that step (the means of the stress the run used checked against its
+own bulk.csv), how it is spread over the elements (by the signed distance
 of an element's centre to the nearest ring, disks only) and how much ψ varies across an element.
 It explains where the two log c stresses part, not which is nearer the converged one (the runs
 with each option do that: scripts/viscoelastic_same_paths.py).
@@ -85,9 +85,11 @@ def analyse(folder: Path) -> dict:
            "n1_polymer_pointwise": modulus * (mean["pointwise"][0] - mean["pointwise"][2]),
            "n1_polymer_nodal": modulus * (mean["nodal"][0] - mean["nodal"][2]),
            "difference_sigma_xy": d_xy / sigma, "difference_n1": d_n1 / n1}
-    # the check: the pointwise means are the run's own (its bulk.csv at the checkpoint's step)
-    out["pointwise_against_the_run"] = max(abs(out["tau_xy_pointwise"] / bulk["sigma_xy_polymer"][row] - 1),
-                                           abs(out["n1_polymer_pointwise"] / bulk["n1_polymer"][row] - 1))
+    # the check: the means of the stress the run used are its own (its bulk.csv at the checkpoint's step)
+    used = case["solver"]["log_stress"]
+    out["log_stress"] = used
+    out["against_the_run"] = max(abs(out[f"tau_xy_{used}"] / bulk["sigma_xy_polymer"][row] - 1),
+                                 abs(out[f"n1_polymer_{used}"] / bulk["n1_polymer"][row] - 1))
     # where: the signed distance of each element's centre to the nearest ring (its nearest image)
     h = np.sqrt(area[0])
     mid = cells[:, :, :2].mean(axis=1)
@@ -157,7 +159,8 @@ def main() -> None:
               f"{100 * r['difference_n1']:+.2f} % of N1 = {r['n1']:.4f}")
         print(f"  the xy difference by the element centre's signed distance to the nearest ring: {bands}; "
               f"the 4 % elements with the most: {100 * r['share_top_4_percent']:.0f} %")
-        print(f"  the pointwise means against the run's own bulk.csv at that step: {r['pointwise_against_the_run']:.1e}")
+        print(f"  the {r['log_stress']} means (the run's stress) against its own bulk.csv at that step: "
+              f"{r['against_the_run']:.1e}")
         print(f"  ψ's largest component range across an element: median {r['psi_range_median']:.2f}, "
               f"99th percentile {r['psi_range_p99']:.2f}, largest {r['psi_range_max']:.2f}")
     print(f"wrote {write_rows(args.csv, rows)}")
