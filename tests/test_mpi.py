@@ -65,15 +65,18 @@ polymer_viscosity = 0.4
 relaxation_time = 0.6
 """
 FLUIDS = {"carreau": CARREAU, "oldroyd_b": OLDROYD_B,
-          "oldroyd_b_projected": OLDROYD_B + "[solver]\nprojected_gradient = true\n"}
+          "oldroyd_b_projected": OLDROYD_B + "[solver]\nprojected_gradient = true\n",
+          "oldroyd_b_log_nodal": OLDROYD_B + '[solver]\nlog_conformation = true\nlog_stress = "nodal"\n'}
 
 
-@pytest.mark.parametrize("fluid", ["newtonian", "newtonian_ab3", "carreau", "oldroyd_b", "oldroyd_b_projected"])
+@pytest.mark.parametrize("fluid", ["newtonian", "newtonian_ab3", "carreau", "oldroyd_b", "oldroyd_b_projected",
+                                   "oldroyd_b_log_nodal"])
 def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
     """Two particles (one straddling the sliding edge): bulk.csv and particles.csv agree (a
     Carreau fluid to its iteration tolerance, 1e-9 of the velocity scale; Oldroyd-B to that of
     its conformation solve, GMRES to 1e-13, also with DEVSS-G's projected gradient, whose
-    sliding-edge nodes interpolate across the ranks' partition); AB3 with its Heun start too."""
+    sliding-edge nodes interpolate across the ranks' partition, and evolving log c with the
+    nodal stress); AB3 with its Heun start too."""
     case = tmp_path / "case.toml"
     text = TINY.replace("nx = 6", "nx = 12").replace("ny = 4", "ny = 8").replace("shear_rate = 2.0", "shear_rate = 1.3")
     if fluid == "newtonian":  # enough rows (11) for summary.json's sampling errors
