@@ -29,6 +29,8 @@ advection and its frame couplings are the same; the right-hand side is explicit 
 extrapolations ψ* and u* (semi-implicit BDF2, still second order), and c = e^ψ stays positive
 definite by construction, which keeps high Weissenberg numbers stable. With ``implicit_relaxation``
 the relaxation is linearised about ψ* instead (``relaxation_jacobian``), implicit where it is stiff.
+The stress sees c = e^ψ at each quadrature point, or with ``nodal_stress`` the bilinear interpolant
+of the nodes' e^ψ (``exp_symmetric``), which differ where ψ is not resolved on the element.
 """
 
 from __future__ import annotations
