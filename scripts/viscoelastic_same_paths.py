@@ -17,7 +17,7 @@ wi2_case); a missing one is run first. With the leader's representation as the f
 reproduces the leader's series (checked by ``--check`` over t ≤ 1: the hook changes nothing
 when the paths are a run's own).
 
-Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--follower log]
+Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--follower log | logN | c]
           [--nx 48] [--dt 0.0125] [--seeds 1 2 3 [--without-demo]] [--wi 1] [--t-end 10]
           (the followers one after the other in this process, one BLAS thread)
           [--leader-nx 48] (the followers on mesh --nx along the paths of the leader on this mesh;
@@ -25,8 +25,9 @@ Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--foll
       docker/run python3 scripts/viscoelastic_same_paths.py --check [--nx 48]
       docker/run python3 scripts/viscoelastic_same_paths.py --report [--meshes 48 64 96] [same options]
           (results/viscoelastic_same_paths_<leader><leader nx>.csv, one row per run along the
-          leader's paths; the c − log c gap over t ≥ 4 on each mesh relative to c's total, in total,
-          ⟨τ_p⟩ and the rest, beside the free runs' gap from results/viscoelastic_wi2.csv, and each
+          leader's paths, rows of runs no longer in out/ kept from it; the gap of c to log c and to
+          logN (log c with solver.log_stress = "nodal") over t ≥ 4 on each mesh relative to c's
+          total, in total, ⟨τ_p⟩ and the rest, beside the free runs' gap from results/viscoelastic_wi2.csv, and each
           representation's change from mesh to mesh, mean ± standard error over configurations)
 """
 
