@@ -127,12 +127,14 @@ def test_nodal_log_stress_is_the_mean_of_the_nodes_exponentials():
     stress = {}
     for nodal in (False, True):
         conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, log=True, nodal_stress=nodal)
-        rng = np.random.default_rng(11)  # the same field on every rank, by the dofs' coordinates
-        conf.c.interpolate(lambda x: np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]), 0.8 * np.cos(4 * x[0] + x[1]),
-                                                1.2 * x[0] * x[1] - 0.5]))
-        conf.c.x.array[:] += 0.3 * rng.standard_normal(conf.c.x.array.shape)  # rough, and discontinuous
-        conf.c.x.scatter_forward()
-        psi = cell_values(conf.c)[:, :, 2:]  # (cells, 4 vertices, (xx, xy, yy)), gathered
+        cells = cell_values(conf.c)  # (cells, 4 vertices, x, y, ψxx, ψxy, ψyy), by original cell, gathered
+        x, y = cells[:, :, 0], cells[:, :, 1]
+        rough = 0.3 * np.random.default_rng(11).standard_normal(cells[:, :, 2:].shape)  # discontinuous too
+        cells[:, :, 2:] = np.stack([1.5 * np.sin(5 * x) * np.cos(3 * y), 0.8 * np.cos(4 * x + y), 1.2 * x * y - 0.5],
+                                   axis=-1) + rough  # the same field on any number of ranks
+        conf.from_arrays({"conformation_c": cells, "conformation_c_prev": cells, "conformation_steps": np.array(0),
+                          "conformation_log": np.array(True)})  # loaded as a restart loads it
+        psi = cells[:, :, 2:]
         stress[nodal] = conf.mean_polymer_stress()
         conf.destroy()
     e = np.array([[scipy.linalg.expm(np.array([[a, b], [b, d]])) for a, b, d in cell] for cell in psi])

@@ -261,7 +261,8 @@ class Conformation:
         self._sync_nodal()
 
     def _sync_nodal(self) -> None:
-        """``nodal_stress``: the nodal c = e^ψ of the current ψ (ghosts included: ψ's are current)."""
+        """``nodal_stress``: the nodal c = e^ψ of the current ψ (ghosts included: ψ's are current);
+        called wherever this class changes ψ (reset, reset_inside, advance, from_arrays)."""
         if self._nodal is not None:
             psi = self.c.x.array.reshape(-1, 3)
             self._nodal.x.array.reshape(-1, 3)[:] = np.stack(exp_symmetric(psi[:, 0], psi[:, 1], psi[:, 2]), axis=1)
@@ -286,7 +287,6 @@ class Conformation:
 
     def stokes_rhs(self) -> np.ndarray:
         """The owned entries of −∫ τ_p(cᵏ):D(v) dA, the polymer stress in the momentum equation."""
-        self._sync_nodal()
         return assemble_owned(self._stokes_rhs)
 
     def min_eigenvalue(self) -> float:
@@ -301,13 +301,11 @@ class Conformation:
 
     def mean_polymer_stress(self) -> np.ndarray:
         """⟨τ_p⟩ = (1/|Ω|) ∫_Ω τ_p dA over the whole frame (inside the rings c stays near I)."""
-        self._sync_nodal()
         m = [self.comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) / self.frame.area for f in self._mean]
         return self.fluid.polymer_stress(np.array([[m[0], m[1]], [m[1], m[2]]]))
 
     def polymer_power(self, u: fem.Function) -> float:
         """∫ τ_p:D(u) dA, the polymer's share of the energy identity's stress power."""
-        self._sync_nodal()
         self._u.x.array[:] = u.x.array
         return self.comm.allreduce(fem.assemble_scalar(self._power), op=MPI.SUM)
 
