@@ -34,8 +34,9 @@ from viscoelastic_convergence import disk_end, measure
 from bpf.app.batch import run_cases
 from bpf.app.case import load
 from bpf.app.io import read_series, write_rows
+from bpf.app.simulation import frame_from_case
 from bpf.core.conformation import exp_symmetric
-from bpf.core.frame import Frame
+from bpf.fluids import fluid_from_case
 
 #: the bands of the signed distance (element centre to the nearest ring, in element sizes h)
 BANDS = ((-np.inf, -1.5), (-1.5, 0.0), (0.0, 1.5), (1.5, 3.0), (3.0, np.inf))
@@ -67,24 +68,20 @@ def analyse(folder: Path) -> dict:
     if len(radii) != 1:
         raise SystemExit(f"{folder}: the distance bands are for equal disks; the particles' semi-axes are {sorted(radii)}")
     radius = radii.pop()
-    fr = case["frame"]
-    frame = Frame(fr["length"], fr["height"], fr["shear_rate"], 1.0)
-    fluid = case["fluid"]
-    modulus = fluid["polymer_viscosity"] / fluid["relaxation_time"]
+    frame, fluid = frame_from_case(case), fluid_from_case(case)
     data = np.load(folder / "checkpoint.npz")
     t, cells = float(data["t"]), data["conformation_c"]
     pointwise, nodal, area = element_means(cells)
-    mean = {k: (area[:, None] * v).sum(axis=0) / area.sum() for k, v in (("pointwise", pointwise), ("nodal", nodal))}
     bulk = read_series(folder / "bulk.csv")
     row = int(np.argmin(np.abs(bulk["t"] - t)))
     sigma, n1 = bulk["sigma_xy"][row], bulk["n1"][row]
-    d_xy = modulus * (mean["nodal"][1] - mean["pointwise"][1])
-    d_n1 = modulus * ((mean["nodal"][0] - mean["nodal"][2]) - (mean["pointwise"][0] - mean["pointwise"][2]))
-    out = {"run": folder.name, "t": t, "nx": case["mesh"]["nx"], "sigma_xy": sigma, "n1": n1,
-           "tau_xy_pointwise": modulus * mean["pointwise"][1], "tau_xy_nodal": modulus * mean["nodal"][1],
-           "n1_polymer_pointwise": modulus * (mean["pointwise"][0] - mean["pointwise"][2]),
-           "n1_polymer_nodal": modulus * (mean["nodal"][0] - mean["nodal"][2]),
-           "difference_sigma_xy": d_xy / sigma, "difference_n1": d_n1 / n1}
+    out = {"run": folder.name, "t": t, "nx": case["mesh"]["nx"], "sigma_xy": sigma, "n1": n1}
+    for name, c in (("pointwise", pointwise), ("nodal", nodal)):  # the frame mean of c, then its τ_p
+        xx, xy, yy = (area[:, None] * c).sum(axis=0) / area.sum()
+        tau = fluid.polymer_stress(np.array([[xx, xy], [xy, yy]]))
+        out[f"tau_xy_{name}"], out[f"n1_polymer_{name}"] = tau[0, 1], tau[0, 0] - tau[1, 1]
+    out["difference_sigma_xy"] = (out["tau_xy_nodal"] - out["tau_xy_pointwise"]) / sigma
+    out["difference_n1"] = (out["n1_polymer_nodal"] - out["n1_polymer_pointwise"]) / n1
     # the check: the means of the stress the run used are its own (its bulk.csv at the checkpoint's step)
     used = case["solver"]["log_stress"]
     out["log_stress"] = used
