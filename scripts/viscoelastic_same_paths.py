@@ -23,6 +23,10 @@ Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--foll
           [--leader-nx 48] (the followers on mesh --nx along the paths of the leader on this mesh;
           --follower may then be the leader's representation: a convergence study on fixed paths)
       docker/run python3 scripts/viscoelastic_same_paths.py --check [--nx 48]
+          (also: the paths interpolated from every other row against the rows in between)
+      docker/run python3 scripts/viscoelastic_same_paths.py --follower F --dt 0.00625 --leader-dt 0.0125
+          (the followers at half the leader's step: its paths interpolated at the steps in between,
+          refined_paths)
       docker/run python3 scripts/viscoelastic_same_paths.py --report [--meshes 48 64 96] [same options]
           (results/viscoelastic_same_paths_<leader><leader nx>.csv, one row per run along the
           leader's paths, rows of runs no longer in out/ kept from it; the gap of c to log c and to
@@ -51,6 +55,8 @@ from bpf.app.batch import run_cases  # noqa: E402
 from bpf.app.case import dumps, validate  # noqa: E402
 from bpf.app.cli import main as bpf_main  # noqa: E402
 from bpf.app.io import read_series, write_rows  # noqa: E402
+from bpf.app.simulation import frame_from_case  # noqa: E402
+from bpf.core.frame import Frame  # noqa: E402
 from bpf.particles import timeint  # noqa: E402
 
 LEADERS = Path("out/viscoelastic_wi2")
@@ -69,7 +75,45 @@ def recorded_paths(folder: Path) -> dict[str, np.ndarray]:
         raise SystemExit(f"{folder / 'particles.csv'}: not one row per particle and step")
     shape = (steps, n)
     return {"t": rows["t"].reshape(shape)[:, 0], "X": np.stack([rows["x"].reshape(shape), rows["y"].reshape(shape)], -1),
-            "theta": rows["theta"].reshape(shape), "crossings": rows["crossings"].reshape(shape).astype(np.int64)}
+            "theta": rows["theta"].reshape(shape), "crossings": rows["crossings"].reshape(shape).astype(np.int64),
+            "U": np.stack([rows["u"].reshape(shape), rows["v"].reshape(shape)], -1), "omega": rows["omega"].reshape(shape)}
+
+
+def refined_paths(paths: dict[str, np.ndarray], k: int, frame: Frame) -> dict[str, np.ndarray]:
+    """The leader's paths at k times its steps: its rows at every k-th step, cubic Hermite
+    interpolation of centres and angles in between from the rows' solved velocities.
+
+    The interpolation runs in the unwrapped plane (centre + crossings·(Δ(t), H), velocity +
+    crossings·γ̇H, continuous across the sliding edges), then maps back into the frame, so a disk
+    crossing an edge between two rows is placed on the right side with its crossings counted. Its
+    error is O(Δt³) of the leader's step (the rows' velocities are the paths' derivatives to
+    O(Δt²)), below the O(Δt²) the paths carry themselves.
+    """
+    if k == 1:
+        return paths
+    jump = frame.shear_rate * frame.height
+    n = paths["crossings"]
+    shifts = np.array([frame.shift(t) for t in paths["t"]])
+    Y = paths["X"] + n[..., None] * np.stack([shifts[:, None] * np.ones_like(n), frame.height * np.ones_like(n)], -1)
+    V = paths["U"] + n[..., None] * np.array([jump, 0.0])
+    dY = Y[1:] - Y[:-1]
+    dY[..., 0] -= frame.length * np.round(dY[..., 0] / frame.length)  # the nearest image in x (period L)
+    steps, dt = len(paths["t"]) - 1, np.diff(paths["t"])
+    t = np.empty(steps * k + 1)
+    X, theta, crossings = (np.empty((steps * k + 1,) + paths[q].shape[1:], paths[q].dtype) for q in ("X", "theta", "crossings"))
+    X[::k], theta[::k], crossings[::k], t[::k] = paths["X"], paths["theta"], paths["crossings"], paths["t"]
+    for m in range(1, k):
+        s = m / k
+        h10, h01, h11 = s * (1 - s) ** 2, s * s * (3 - 2 * s), s * s * (s - 1)  # Hermite basis (h00 = 1 − h01)
+        t[m::k] = paths["t"][:-1] + s * dt
+        d = dt[:, None, None]
+        Ym = Y[:-1] + h01 * dY + d * (h10 * V[:-1] + h11 * V[1:])
+        wo = paths["omega"]
+        theta[m::k] = paths["theta"][:-1] + h01 * (paths["theta"][1:] - paths["theta"][:-1]) \
+            + dt[:, None] * (h10 * wo[:-1] + h11 * wo[1:])
+        for i in range(steps):  # one wrap per interpolated step (the frame's map takes one shift)
+            X[i * k + m], crossings[i * k + m] = frame.wrap(Ym[i], frame.shift(t[i * k + m]))
+    return {"t": t, "X": X, "theta": theta, "crossings": crossings}
 
 
 def follow(name: str, c: dict, paths: dict[str, np.ndarray]) -> int:
@@ -112,8 +156,8 @@ def follow(name: str, c: dict, paths: dict[str, np.ndarray]) -> int:
 def leader_folder(args: argparse.Namespace, seed: int | None, t_end: float | None = None) -> tuple[Path, dict]:
     """The leader's run folder (run by viscoelastic_wi2's case if missing) and its case."""
     t_end = args.t_end if t_end is None else t_end
-    name = run_name(args.wi, t_end, str(args.leader_nx), str(args.dt), args.leader, seed)
-    c = wi2_case(args.wi, t_end, args.leader_nx, args.dt, args.leader, seed)
+    name = run_name(args.wi, t_end, str(args.leader_nx), str(args.leader_dt), args.leader, seed)
+    c = wi2_case(args.wi, t_end, args.leader_nx, args.leader_dt, args.leader, seed)
     if not (LEADERS / name / "summary.json").exists():
         codes = run_cases({name: c}, LEADERS, workers=1, reuse_complete=True)
         if codes[name] != 0:
@@ -122,16 +166,20 @@ def leader_folder(args: argparse.Namespace, seed: int | None, t_end: float | Non
 
 
 def follower_name(args: argparse.Namespace, seed: int | None, t_end: float | None = None, rep: str | None = None,
-                  nx: int | None = None) -> str:
-    """The run of ``rep`` (default: the follower) on mesh ``nx`` (default: the followers') along the
-    leader's paths: its name suffixed with _along_<leader>, and the leader's mesh if it differs."""
-    t_end, rep, nx = args.t_end if t_end is None else t_end, rep or args.follower, nx or args.nx
+                  nx: int | None = None, dt: float | None = None) -> str:
+    """The run of ``rep`` (default: the follower) on mesh ``nx`` with step ``dt`` (default: the
+    followers') along the leader's paths: its name suffixed with _along_<leader>, the leader's mesh
+    if it differs, and _dt<the leader's step> if that differs."""
+    t_end, rep, nx, dt = args.t_end if t_end is None else t_end, rep or args.follower, nx or args.nx, dt or args.dt
     along = args.leader if args.leader_nx == nx else f"{args.leader}{args.leader_nx}"
-    return run_name(args.wi, t_end, str(nx), str(args.dt), rep, seed) + f"_along_{along}"
+    if dt != args.leader_dt:
+        along += f"_dt{args.leader_dt}"
+    return run_name(args.wi, t_end, str(nx), str(dt), rep, seed) + f"_along_{along}"
 
 
 def check(args: argparse.Namespace) -> None:
-    """The leader's representation along its own paths reproduces its series (t ≤ 1)."""
+    """The leader's representation along its own paths reproduces its series (t ≤ 1), and its
+    paths interpolated from every other row (refined_paths) reproduce the rows in between."""
     args.follower = args.leader
     folder, c = leader_folder(args, None, t_end=1.0)
     name = follower_name(args, None, t_end=1.0)
@@ -141,13 +189,36 @@ def check(args: argparse.Namespace) -> None:
     print(f"{args.leader} along its own paths: {len(b['t'])} rows, largest difference from its own run {worst:.1e}")
     if len(a["t"]) != len(b["t"]) or worst > 1e-12:
         raise SystemExit("the hook changed the run")
+    # the interpolation of a finer follower's paths: from every other row, the rows in between (of
+    # the whole leader run if it is there: more crossings of the edges)
+    whole = LEADERS / run_name(args.wi, args.t_end, str(args.leader_nx), str(args.leader_dt), args.leader, None)
+    paths = recorded_paths(whole if (whole / "summary.json").exists() else folder)
+    frame = frame_from_case(validate(c))
+    coarse = {q: v[::2] for q, v in paths.items()}
+    fine = refined_paths(coarse, 2, frame)
+    m = len(fine["t"])
+    if any(not np.array_equal(fine[q][::2], coarse[q]) for q in ("t", "X", "theta", "crossings")):
+        raise SystemExit("the refined paths differ from the leader's rows at its own steps")
+    d = fine["X"][1::2] - paths["X"][1:m:2]  # the nearest image under each row's shift
+    n = np.round(d[..., 1] / frame.height)
+    d[..., 1] -= n * frame.height
+    d[..., 0] -= n * np.array([frame.shift(t) for t in fine["t"][1::2]])[:, None]
+    d[..., 0] -= frame.length * np.round(d[..., 0] / frame.length)
+    error = float(np.max(np.hypot(d[..., 0], d[..., 1])))
+    wrong = int(np.sum(fine["crossings"] != paths["crossings"][:m]))
+    print(f"the leader's paths interpolated from every other row (Δt = {2 * args.leader_dt:g}): centres within "
+          f"{error:.1e} of the rows in between, angles within {np.max(np.abs(fine['theta'] - paths['theta'][:m])):.1e}, "
+          f"{wrong} crossings counted wrong")
+    if wrong or error > 1e-2 * frame.height / args.leader_nx:
+        raise SystemExit("the interpolated paths leave the leader's by more than 1 % of an element")
 
 
-def along_name(args: argparse.Namespace, rep: str, nx: int, seed: int | None) -> Path:
-    """The folder of ``rep`` on mesh ``nx`` along the leader's paths: the leader's own run for its own."""
-    if (rep, nx) == (args.leader, args.leader_nx):
-        return LEADERS / run_name(args.wi, args.t_end, str(nx), str(args.dt), rep, seed)
-    return ROOT / follower_name(args, seed, rep=rep, nx=nx)
+def along_name(args: argparse.Namespace, rep: str, nx: int, dt: float, seed: int | None) -> Path:
+    """The folder of ``rep`` on mesh ``nx`` with step ``dt`` along the leader's paths: the leader's
+    own run for its own."""
+    if (rep, nx, dt) == (args.leader, args.leader_nx, args.leader_dt):
+        return LEADERS / run_name(args.wi, args.t_end, str(nx), str(dt), rep, seed)
+    return ROOT / follower_name(args, seed, rep=rep, nx=nx, dt=dt)
 
 
 def report(args: argparse.Namespace) -> None:
@@ -165,17 +236,20 @@ def report(args: argparse.Namespace) -> None:
         with out_csv.open(newline="") as f:
             recorded = {r["run"]: {k: v if k in TEXT_COLUMNS else (int(v) if k == "nx" else float(v))
                                    for k, v in r.items()} for r in csv.DictReader(f)}
+    for r in recorded.values():  # rows written before the step was a column: all at the leader's step
+        r.setdefault("dt", args.leader_dt)
+    resolutions = [(nx, dt) for dt in args.dts for nx in args.meshes]
     rows, by, reused = [], {}, []
     for seed in configurations:
-        lead = along_name(args, args.leader, args.leader_nx, seed)
+        lead = along_name(args, args.leader, args.leader_nx, args.leader_dt, seed)
         pa = None
-        for nx in args.meshes:
+        for nx, dt in resolutions:
             for rep in REPRESENTATIONS:
-                folder = along_name(args, rep, nx, seed)
+                folder = along_name(args, rep, nx, dt, seed)
                 if not (folder / "summary.json").exists() or not (lead / "summary.json").exists():
                     if folder.name in recorded:
                         rows.append(recorded[folder.name])
-                        by[seed, rep, nx] = recorded[folder.name]
+                        by[seed, rep, nx, dt] = recorded[folder.name]
                         reused.append(folder.name)
                     continue
                 if pa is None:  # the leader's paths and velocities, once per configuration
@@ -183,8 +257,10 @@ def report(args: argparse.Namespace) -> None:
                     late = pa["t"] >= T0 - 1e-9
                 m = after_start_up(read_series(folder / "bulk.csv"), T0)
                 pb = read_series(folder / "particles.csv")
+                at_leader = pb["step"] % round(args.leader_dt / dt) == 0  # the rows at the leader's steps
+                pb = {q: v[at_leader] for q, v in pb.items()}
                 row = {"configuration": "demo" if seed is None else f"seed{seed}", "run": folder.name,
-                       "representation": rep, "nx": nx, "leader": lead.name}
+                       "representation": rep, "nx": nx, "dt": dt, "leader": lead.name}
                 for q in ("sigma_xy", "n1"):
                     row[q], row[f"{q}_polymer"] = m[f"mean_{q}_4_end"], m[f"mean_{q}_polymer_4_end"]
                     row[f"{q}_rest"] = row[q] - row[f"{q}_polymer"]
@@ -197,7 +273,7 @@ def report(args: argparse.Namespace) -> None:
                 row["max_centre_drift"] = float(np.max(np.loadtxt(drift, delimiter=",", skiprows=1)[:, 1])) \
                     if drift.exists() else 0.0
                 rows.append(row)
-                by[seed, rep, nx] = row
+                by[seed, rep, nx, dt] = row
     if not rows:
         raise SystemExit(f"no finished runs along the leader's paths in {ROOT}")
     print(f"wrote {write_rows(out_csv, rows)}")
@@ -221,35 +297,39 @@ def report(args: argparse.Namespace) -> None:
                   f"(the leader's rms v {r['rms_v_leader']:.2f}); its own step would move a centre off the path by at "
                   f"most {r['max_centre_drift']:.1e}")
     name = {None: "demo"} | {s: f"seed{s}" for s in args.seeds}
-    for nx, other in ((nx, other) for nx in args.meshes for other in REPRESENTATIONS[1:]):
-        # c − log c (or logN) on one mesh, the same arrangements, % of c's total
-        seeds = [s for s in configurations if (s, "c", nx) in by and (s, other, nx) in by]
+    for (nx, dt), other in ((res, other) for res in resolutions for other in REPRESENTATIONS[1:]):
+        # c − log c (or logN) on one mesh with one step, the same arrangements, % of c's total
+        seeds = [s for s in configurations if (s, "c", nx, dt) in by and (s, other, nx, dt) in by]
         found: dict[str, list[tuple[str, float]]] = {}
         for s in seeds:
-            c, lg = by[s, "c", nx], by[s, other, nx]
+            c, lg = by[s, "c", nx, dt], by[s, other, nx, dt]
             for q in ("sigma_xy", "n1"):
                 for part in ("", "_polymer", "_rest"):
                     found.setdefault(f"{q}{part}", []).append((name[s], (c[q + part] - lg[q + part]) / c[q]))
-                own = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), "c", s))
-                free_other = free.get(run_name(args.wi, args.t_end, str(nx), str(args.dt), other, s))
-                if own and free_other and nx == args.leader_nx:  # the free runs' gap, each on its own paths
+                own = free.get(run_name(args.wi, args.t_end, str(nx), str(dt), "c", s))
+                free_other = free.get(run_name(args.wi, args.t_end, str(nx), str(dt), other, s))
+                if own and free_other and (nx, dt) == (args.leader_nx, args.leader_dt):  # the free runs' gap
                     tot = f"mean_{q}_4_end"
                     found.setdefault(f"free runs: {q}", []).append(
                         (name[s], (float(own[tot]) - float(free_other[tot])) / float(own[tot])))
         if seeds:
-            table(f"nx = {nx}: c − {other} along {args.leader}{args.leader_nx}'s paths, t ≥ {T0:g}, relative to c's "
-                  "total", found)
-    for rep in REPRESENTATIONS:  # each representation's change with the mesh along the same paths
-        for coarse, fine in zip(args.meshes, args.meshes[1:]):
-            seeds = [s for s in configurations if (s, rep, coarse) in by and (s, rep, fine) in by]
+            table(f"nx = {nx}, Δt = {dt:g}: c − {other} along {args.leader}{args.leader_nx}'s paths (Δt = "
+                  f"{args.leader_dt:g}), t ≥ {T0:g}, relative to c's total", found)
+    # each representation's change with the mesh (at each step) and with the step (on each mesh) along the same paths
+    changes = [((a, dt), (b, dt)) for dt in args.dts for a, b in zip(args.meshes, args.meshes[1:])] \
+        + [((nx, a), (nx, b)) for nx in args.meshes for a, b in zip(args.dts, args.dts[1:])]
+    for rep in REPRESENTATIONS:
+        for coarse, fine in changes:
+            seeds = [s for s in configurations if (s, rep, *coarse) in by and (s, rep, *fine) in by]
             found = {}
             for s in seeds:
-                a_, b_ = by[s, rep, coarse], by[s, rep, fine]
+                a_, b_ = by[(s, rep, *coarse)], by[(s, rep, *fine)]
                 for q in ("sigma_xy", "n1"):
                     for part in ("", "_polymer", "_rest"):
                         found.setdefault(f"{q}{part}", []).append((name[s], (b_[q + part] - a_[q + part]) / a_[q]))
             if seeds:
-                table(f"{rep}: nx = {coarse} → {fine} along the same paths, change relative to nx = {coarse}'s total", found)
+                table(f"{rep}: nx = {coarse[0]}, Δt = {coarse[1]:g} → nx = {fine[0]}, Δt = {fine[1]:g} along the same "
+                      f"paths, change relative to the first's total", found)
 
 
 def main() -> None:
@@ -260,7 +340,10 @@ def main() -> None:
     ap.add_argument("--nx", type=int, default=48, help="the followers' mesh")
     ap.add_argument("--leader-nx", type=int, help="the leader's mesh (default: the followers'): the same paths "
                     "followed on other meshes, a convergence study without the paths' own change")
-    ap.add_argument("--dt", type=float, default=0.0125)
+    ap.add_argument("--dt", type=float, default=0.0125, help="the followers' step")
+    ap.add_argument("--leader-dt", type=float, help="the leader's step (default: the followers'), a whole multiple "
+                    "of --dt: its paths interpolated at the followers' steps, a step-convergence study on fixed paths")
+    ap.add_argument("--dts", type=float, nargs="+", help="--report: the followers' steps to tabulate (default: --dt)")
     ap.add_argument("--seeds", type=int, nargs="*", default=[1, 2, 3], help="the configurations besides the demo's")
     ap.add_argument("--without-demo", action="store_true", help="only the seeds' configurations")
     ap.add_argument("--wi", type=float, default=1.0)
@@ -270,19 +353,25 @@ def main() -> None:
     ap.add_argument("--report", action="store_true", help="only tabulate the runs already made")
     args = ap.parse_args()
     args.leader_nx = args.leader_nx or args.nx
+    args.leader_dt = args.leader_dt or args.dt
     args.meshes = args.meshes or [args.nx]
+    args.dts = args.dts or [args.dt]
     if args.check:
         check(args)
         return
-    if args.leader == args.follower and args.leader_nx == args.nx:
-        ap.error("--leader and --follower are the same representation on the same mesh (that is --check)")
+    if args.leader == args.follower and args.leader_nx == args.nx and args.leader_dt == args.dt and not args.report:
+        ap.error("--leader and --follower are the same representation on the same mesh and step (that is --check)")
     if args.report:
         report(args)
         return
+    k = round(args.leader_dt / args.dt)
+    if k < 1 or abs(k * args.dt - args.leader_dt) > 1e-12 * args.leader_dt:
+        ap.error(f"--leader-dt {args.leader_dt:g} is not a whole multiple of --dt {args.dt:g}: the follower's steps "
+                 "must include the leader's")
     for seed in ([] if args.without_demo else [None]) + args.seeds:
-        folder, _ = leader_folder(args, seed)
+        folder, lead = leader_folder(args, seed)
         code = follow(follower_name(args, seed), wi2_case(args.wi, args.t_end, args.nx, args.dt, args.follower, seed),
-                      recorded_paths(folder))
+                      refined_paths(recorded_paths(folder), k, frame_from_case(validate(lead))))
         if code == 130:  # stopped by a signal (bpf.app.cli): stop here, not only this run
             raise SystemExit(code)
 
