@@ -27,12 +27,14 @@ Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--foll
       docker/run python3 scripts/viscoelastic_same_paths.py --follower F --dt 0.00625 --leader-dt 0.0125
           (the followers at half the leader's step: its paths interpolated at the steps in between,
           refined_paths)
-      docker/run python3 scripts/viscoelastic_same_paths.py --report [--meshes 48 64 96] [same options]
+      docker/run python3 scripts/viscoelastic_same_paths.py --report [--meshes 48 64 96] [--dts 0.0125 0.00625]
+          [same options]
           (results/viscoelastic_same_paths_<leader><leader nx>.csv, one row per run along the
           leader's paths, rows of runs no longer in out/ kept from it; the gap of c to log c and to
           logN (log c with solver.log_stress = "nodal") over t ≥ 4 on each mesh relative to c's
           total, in total, ⟨τ_p⟩ and the rest, beside the free runs' gap from results/viscoelastic_wi2.csv, and each
-          representation's change from mesh to mesh, mean ± standard error over configurations)
+          representation's change from mesh to mesh and from step to step, mean ± standard error
+          over configurations)
 """
 
 from __future__ import annotations
@@ -91,11 +93,11 @@ def refined_paths(paths: dict[str, np.ndarray], k: int, frame: Frame) -> dict[st
     """
     if k == 1:
         return paths
-    jump = frame.shear_rate * frame.height
     n = paths["crossings"]
-    shifts = np.array([frame.shift(t) for t in paths["t"]])
-    Y = paths["X"] + n[..., None] * np.stack([shifts[:, None] * np.ones_like(n), frame.height * np.ones_like(n)], -1)
-    V = paths["U"] + n[..., None] * np.array([jump, 0.0])
+    Y, V = paths["X"].copy(), paths["U"].copy()
+    Y[..., 0] += n * np.array([frame.shift(t) for t in paths["t"]])[:, None]
+    Y[..., 1] += n * frame.height
+    V[..., 0] += n * frame.shear_rate * frame.height
     dY = Y[1:] - Y[:-1]
     dY[..., 0] -= frame.length * np.round(dY[..., 0] / frame.length)  # the nearest image in x (period L)
     steps, dt = len(paths["t"]) - 1, np.diff(paths["t"])
@@ -106,11 +108,9 @@ def refined_paths(paths: dict[str, np.ndarray], k: int, frame: Frame) -> dict[st
         s = m / k
         h10, h01, h11 = s * (1 - s) ** 2, s * s * (3 - 2 * s), s * s * (s - 1)  # Hermite basis (h00 = 1 − h01)
         t[m::k] = paths["t"][:-1] + s * dt
-        d = dt[:, None, None]
-        Ym = Y[:-1] + h01 * dY + d * (h10 * V[:-1] + h11 * V[1:])
-        wo = paths["omega"]
-        theta[m::k] = paths["theta"][:-1] + h01 * (paths["theta"][1:] - paths["theta"][:-1]) \
-            + dt[:, None] * (h10 * wo[:-1] + h11 * wo[1:])
+        Ym = Y[:-1] + h01 * dY + dt[:, None, None] * (h10 * V[:-1] + h11 * V[1:])
+        theta[m::k] = paths["theta"][:-1] + h01 * np.diff(paths["theta"], axis=0) \
+            + dt[:, None] * (h10 * paths["omega"][:-1] + h11 * paths["omega"][1:])
         for i in range(steps):  # one wrap per interpolated step (the frame's map takes one shift)
             X[i * k + m], crossings[i * k + m] = frame.wrap(Ym[i], frame.shift(t[i * k + m]))
     return {"t": t, "X": X, "theta": theta, "crossings": crossings}
