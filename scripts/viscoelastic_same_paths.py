@@ -276,7 +276,10 @@ def report(args: argparse.Namespace) -> None:
                 by[seed, rep, nx, dt] = row
     if not rows:
         raise SystemExit(f"no finished runs along the leader's paths in {ROOT}")
-    print(f"wrote {write_rows(out_csv, rows)}")
+    tabulated = {r["run"] for r in rows}
+    others = [r for name, r in recorded.items() if name not in tabulated]  # configurations, meshes or steps
+    print(f"wrote {write_rows(out_csv, rows + others)}" + (f" ({len(others)} rows of runs outside --seeds, --meshes "
+          "and --dts kept as they were)" if others else ""))  # not asked for this time: kept, not tabulated
     if reused:
         print(f"{len(reused)} rows of runs not in {ROOT} (nor their leader's) kept from {out_csv}: " + ", ".join(reused))
 
