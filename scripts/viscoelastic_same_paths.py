@@ -81,6 +81,12 @@ def recorded_paths(folder: Path) -> dict[str, np.ndarray]:
             "U": np.stack([rows["u"].reshape(shape), rows["v"].reshape(shape)], -1), "omega": rows["omega"].reshape(shape)}
 
 
+def nearest_image(frame: Frame, d: np.ndarray, shift: float) -> np.ndarray:
+    """The nearest image of centre differences ``d`` under the frame's map at shift Δ (one of the
+    two centres may have wrapped across an edge, the other not)."""
+    return frame.wrap(d + frame.center, shift)[0] - frame.center
+
+
 def refined_paths(paths: dict[str, np.ndarray], k: int, frame: Frame) -> dict[str, np.ndarray]:
     """The leader's paths at k times its steps: its rows at every k-th step, cubic Hermite
     interpolation of centres and angles in between from the rows' solved velocities.
@@ -133,8 +139,7 @@ def follow(name: str, c: dict, paths: dict[str, np.ndarray]) -> int:
             raise SystemExit(f"{name}: the leader's paths end at step {len(paths['t']) - 1}")
         if abs(frame.shift(paths["t"][j]) - shift) > 1e-12 * max(1.0, frame.length):
             raise SystemExit(f"{name}: step {j} is at shift {shift!r}, the leader's row at {frame.shift(paths['t'][j])!r}")
-        # the nearest image of the difference (a centre may have wrapped across an edge in one run only)
-        d = frame.wrap(self.X - paths["X"][j] + frame.center, shift)[0] - frame.center
+        d = nearest_image(frame, self.X - paths["X"][j], shift)
         drift.append(float(np.max(np.hypot(d[:, 0], d[:, 1]))))
         self.X, self.theta = paths["X"][j].copy(), paths["theta"][j].copy()
         self.crossings = paths["crossings"][j].copy()
@@ -199,11 +204,8 @@ def check(args: argparse.Namespace) -> None:
     m = len(fine["t"])
     if any(not np.array_equal(fine[q][::2], coarse[q]) for q in ("t", "X", "theta", "crossings")):
         raise SystemExit("the refined paths differ from the leader's rows at its own steps")
-    d = fine["X"][1::2] - paths["X"][1:m:2]  # the nearest image under each row's shift
-    n = np.round(d[..., 1] / frame.height)
-    d[..., 1] -= n * frame.height
-    d[..., 0] -= n * np.array([frame.shift(t) for t in fine["t"][1::2]])[:, None]
-    d[..., 0] -= frame.length * np.round(d[..., 0] / frame.length)
+    d = np.array([nearest_image(frame, a - b, frame.shift(t))
+                  for a, b, t in zip(fine["X"][1::2], paths["X"][1:m:2], fine["t"][1::2])])
     error = float(np.max(np.hypot(d[..., 0], d[..., 1])))
     wrong = int(np.sum(fine["crossings"] != paths["crossings"][:m]))
     print(f"the leader's paths interpolated from every other row (Δt = {2 * args.leader_dt:g}): centres within "
