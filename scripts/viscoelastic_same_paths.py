@@ -34,7 +34,8 @@ Run:  docker/run python3 scripts/viscoelastic_same_paths.py [--leader c] [--foll
           logN (log c with solver.log_stress = "nodal") over t ≥ 4 on each mesh relative to c's
           total, in total, ⟨τ_p⟩ and the rest, beside the free runs' gap from results/viscoelastic_wi2.csv, and each
           representation's change from mesh to mesh and from step to step, mean ± standard error
-          over configurations)
+          over configurations; the gap at Δt → 0 on each mesh with two steps or more, second order
+          from its two smallest, its order in h and G0 + A h^p through each three meshes)
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from scipy import optimize  # noqa: E402
 from viscoelastic_wi2 import after_start_up, run_name, wi2_case  # noqa: E402
 from viscoelastic_wi2_ensemble import mean_statistics  # noqa: E402
 
@@ -215,6 +217,35 @@ def check(args: argparse.Namespace) -> None:
         raise SystemExit("the interpolated paths leave the leader's by more than 1 % of an element")
 
 
+def step_limit(values: dict[float, float], order: float = 2.0) -> float:
+    """The Δt → 0 value of a quantity from its values at the two smallest steps (Richardson at
+    ``order``: the representations' time error is second order, the start-up test's and the
+    halvings' ratios of about 4 say)."""
+    coarse, fine = sorted(values)[1::-1]
+    return values[fine] - (values[coarse] - values[fine]) / ((coarse / fine) ** order - 1)
+
+
+def mesh_power_fit(nx: np.ndarray, g: np.ndarray) -> tuple[float, float, float] | None:
+    """G0, A, p of g = G0 + A h^p through three meshes (h = 1/nx), or None where the three are
+    not monotone (no such curve)."""
+    h = 1.0 / np.asarray(nx, float)
+    ratio = (g[0] - g[1]) / (g[1] - g[2]) if g[1] != g[2] else np.inf
+    if not np.isfinite(ratio) or ratio <= 0:
+        return None
+
+    def mismatch(p: float) -> float:
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - ratio
+
+    ps = np.linspace(0.01, 8.0, 800)
+    signs = np.sign([mismatch(q) for q in ps])
+    change = np.nonzero(np.diff(signs))[0]
+    if not len(change):
+        return None
+    p = float(optimize.brentq(mismatch, ps[change[0]], ps[change[0] + 1]))
+    a = (g[0] - g[1]) / (h[0] ** p - h[1] ** p)
+    return float(g[0] - a * h[0] ** p), float(a), p
+
+
 def along_name(args: argparse.Namespace, rep: str, nx: int, dt: float, seed: int | None) -> Path:
     """The folder of ``rep`` on mesh ``nx`` with step ``dt`` along the leader's paths: the leader's
     own run for its own."""
@@ -335,6 +366,38 @@ def report(args: argparse.Namespace) -> None:
             if seeds:
                 table(f"{rep}: nx = {coarse[0]}, Δt = {coarse[1]:g} → nx = {fine[0]}, Δt = {fine[1]:g} along the same "
                       f"paths, change relative to the first's total", found)
+    # the gap at Δt → 0 on each mesh (the two smallest steps run), its order in h between meshes, and
+    # G0 + A h^p through each three meshes
+    for other in REPRESENTATIONS[1:]:
+        limits: dict[tuple[int | None, str], dict[int, float]] = {}
+        for nx in args.meshes:
+            found = {}
+            for s in configurations:
+                dts = [dt for dt in args.dts if (s, "c", nx, dt) in by and (s, other, nx, dt) in by]
+                if len(dts) < 2:
+                    continue
+                for q in ("sigma_xy", "n1"):
+                    for part in ("", "_polymer", "_rest"):
+                        gap = {dt: (by[s, "c", nx, dt][q + part] - by[s, other, nx, dt][q + part]) / by[s, "c", nx, dt][q]
+                               for dt in dts}
+                        g0 = step_limit(gap)
+                        found.setdefault(f"{q}{part}", []).append((f"{name[s]} (Δt {min(dts):g}, {sorted(dts)[1]:g})", g0))
+                        limits.setdefault((s, q + part), {})[nx] = g0
+            if found:
+                table(f"nx = {nx}, Δt → 0 (second order from the two smallest steps): c − {other}", found)
+        for (s, q), by_mesh in limits.items():
+            meshes = sorted(by_mesh)
+            if len(meshes) < 2:
+                continue
+            g = np.array([by_mesh[m] for m in meshes])
+            orders = [np.log(g[i] / g[i + 1]) / np.log(meshes[i + 1] / meshes[i]) if g[i] * g[i + 1] > 0 else np.nan
+                      for i in range(len(g) - 1)]
+            fits = [mesh_power_fit(meshes[i:i + 3], g[i:i + 3]) for i in range(len(g) - 2)]
+            print(f"c − {other}, {name[s]}, {q} at Δt → 0: " + ", ".join(f"nx {m} {100 * v:+.2f} %" for m, v in zip(meshes, g))
+                  + "; orders in h " + ", ".join(f"{o:.2f}" for o in orders)
+                  + "".join(f"; G0 + A h^p through nx {meshes[i]}–{meshes[i + 2]}: "
+                            + ("no such curve" if f is None else f"p = {f[2]:.2f}, G0 = {100 * f[0]:+.2f} %")
+                            for i, f in enumerate(fits)))
 
 
 def main() -> None:
