@@ -333,15 +333,20 @@ def report(args: argparse.Namespace) -> None:
                   f"(the leader's rms v {r['rms_v_leader']:.2f}); its own step would move a centre off the path by at "
                   f"most {r['max_centre_drift']:.1e}")
     name = {None: "demo"} | {s: f"seed{s}" for s in args.seeds}
+
+    def gap(s: int | None, other: str, nx: int, dt: float, q: str, part: str) -> float:
+        """c − ``other`` in quantity q (its part) on one mesh with one step, relative to c's total."""
+        c = by[s, "c", nx, dt]
+        return (c[q + part] - by[s, other, nx, dt][q + part]) / c[q]
+
     for (nx, dt), other in ((res, other) for res in resolutions for other in REPRESENTATIONS[1:]):
         # c − log c (or logN) on one mesh with one step, the same arrangements, % of c's total
         seeds = [s for s in configurations if (s, "c", nx, dt) in by and (s, other, nx, dt) in by]
         found: dict[str, list[tuple[str, float]]] = {}
         for s in seeds:
-            c, lg = by[s, "c", nx, dt], by[s, other, nx, dt]
             for q in ("sigma_xy", "n1"):
                 for part in ("", "_polymer", "_rest"):
-                    found.setdefault(f"{q}{part}", []).append((name[s], (c[q + part] - lg[q + part]) / c[q]))
+                    found.setdefault(f"{q}{part}", []).append((name[s], gap(s, other, nx, dt, q, part)))
                 own = free.get(run_name(args.wi, args.t_end, str(nx), str(dt), "c", s))
                 free_other = free.get(run_name(args.wi, args.t_end, str(nx), str(dt), other, s))
                 if own and free_other and (nx, dt) == (args.leader_nx, args.leader_dt):  # the free runs' gap
@@ -378,9 +383,7 @@ def report(args: argparse.Namespace) -> None:
                     continue
                 for q in ("sigma_xy", "n1"):
                     for part in ("", "_polymer", "_rest"):
-                        gap = {dt: (by[s, "c", nx, dt][q + part] - by[s, other, nx, dt][q + part]) / by[s, "c", nx, dt][q]
-                               for dt in dts}
-                        g0 = step_limit(gap)
+                        g0 = step_limit({dt: gap(s, other, nx, dt, q, part) for dt in dts})
                         found.setdefault(f"{q}{part}", []).append((f"{name[s]} (Δt {min(dts):g}, {sorted(dts)[1]:g})", g0))
                         limits.setdefault((s, q + part), {})[nx] = g0
             if found:
