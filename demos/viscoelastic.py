@@ -7,10 +7,12 @@ frame, γ̇ = 1) and of demos/ten_particles.py (ten disks r = 0.1, φ = 31.4 %, 
 configuration, short-range repulsion). Every run starts from rest (c = I) and carries bpf's
 two-grid error bars (each mesh evolves its own conformation); each average also gets its
 sampling error (bpf.app.sampling), which the fluctuating ten-disk frame needs. The ten-disk
-frame at Wi ≥ 1 evolves log c with half the time step: at Wi = 2 and the demo's Δt = 0.025
-evolving c diverges at t ≈ 7.2 and the log-conformation fails at t ≈ 6.6, at Δt = 0.0125
-evolving c fails at t ≈ 8.6; at Wi = 1 evolving c loses positive definiteness at t ≈ 0.5 and
-diverges at t ≈ 16.5 (README).
+frame at Wi ≥ 1 evolves log c with the nodal stress (solver.log_stress = "nodal") at a quarter
+of the time step: at Wi = 2 and the demo's Δt = 0.025 evolving c diverges at t ≈ 7.2 and the
+log-conformation fails at t ≈ 6.6, at Δt = 0.0125 evolving c fails at t ≈ 8.6; at Wi = 1
+evolving c loses positive definiteness at t ≈ 0.5 and diverges at t ≈ 16.5; and along the same
+particle paths the nodal stress at Δt = 0.00625 lies nearer c than the pointwise one at
+Δt = 0.0125, by 2.6 % against 6.3 % of ⟨σ_xy⟩ at Wi = 1 (README).
 
 Run:  docker/run python3 demos/viscoelastic.py [--quick] [--plot-only] [--reuse] [--nx 48]
 Writes out/viscoelastic[_quick]/<case>/, the figures fig_ve_single.png (ω, Θ, ⟨σ_xy⟩, N1 against t),
@@ -35,10 +37,11 @@ from bpf.particles.placement import random_configuration  # noqa: E402
 from bpf.particles.shapes import Ellipse  # noqa: E402
 
 WEISSENBERG = (0.0, 0.5, 1.0, 2.0)
-#: the ten-disk frame at Wi ≥ 1 evolves log c with half the demo's step: at Wi = 2 and
-#: Δt = 0.025 both representations fail, and at 0.0125 evolving c still fails at t = 8.56; at
-#: Wi = 1 evolving c loses positive definiteness at t = 0.53 and diverges at t = 16.5 (README)
-TEN_BY_WI = {1.0: (2, True), 2.0: (2, True)}  # Wi: (divisor of the demo's step, evolve log c)
+#: the ten-disk frame at Wi ≥ 1 evolves log c, its stress nodal, with a quarter of the demo's
+#: step: at Wi = 2 and Δt = 0.025 both representations fail, and at 0.0125 evolving c still fails
+#: at t = 8.56; at Wi = 1 evolving c loses positive definiteness at t = 0.53 and diverges at
+#: t = 16.5; the nodal stress and the smaller step halve log c's gap to c (README)
+TEN_BY_WI = {1.0: (4, "nodal"), 2.0: (4, "nodal")}  # Wi: (divisor of the demo's step, log c's stress)
 RADIUS = 0.15
 SINGLE = {"disk": (RADIUS, RADIUS), "ellipse": (2 * RADIUS, RADIUS / 2)}  # a_s = 1, 4
 TEN_DISKS = (0.1, 0.1)
@@ -52,10 +55,12 @@ def fluid(wi: float) -> dict:
 
 
 def case(wi: float, particles: list[dict], nx: int, dt: float, t_end: float, checkpoint_every: int,
-         log: bool = False) -> dict:
+         log_stress: str | None = None) -> dict:
+    """One run's case; ``log_stress`` (``"pointwise"`` or ``"nodal"``) evolves log c with that stress, None evolves c."""
+    solver = {"log_conformation": False} if log_stress is None else {"log_conformation": True, "log_stress": log_stress}
     return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "fluid": fluid(wi),
             "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": t_end},
-            "solver": {"log_conformation": log},
+            "solver": solver,
             "output": {"checkpoint_every": checkpoint_every}, "repulsion": {"enabled": len(particles) > 1},
             "particle": particles}
 
@@ -90,9 +95,9 @@ def main() -> None:
         for name, axes in SINGLE.items():
             parts = [{"center": [0.5, 0.5], "semi_axes": list(axes), "theta": 0.0}]
             cases[f"{name}_wi{wi:g}"] = case(wi, parts, nx, dt, t_single, int(round(t_single / dt)))
-        divisor, log = TEN_BY_WI.get(wi, (1, False))
+        divisor, log_stress = TEN_BY_WI.get(wi, (1, None))
         # checkpoints every 20 demo steps, whatever the step
-        cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt / divisor, t_ten, 20 * divisor, log=log)
+        cases[f"ten_disks_wi{wi:g}"] = case(wi, ten(TEN_DISKS), nx, dt / divisor, t_ten, 20 * divisor, log_stress)
     if not args.plot_only:
         run_cases(cases, root, workers=args.workers, mpi_ranks=args.ranks, reuse_complete=args.reuse)
     runs = {name: load_run(root / name) for name in cases if (root / name / "bulk.csv").exists()}

@@ -101,11 +101,10 @@ def run_name(wi: float, t_end: float, nx: str, dt: str, rep: str, seed: int | No
 def wi2_case(wi: float, t_end: float, nx: int, dt: float, rep: str, seed: int | None) -> dict:
     """The case of one run: the demo's ten disks (or those placed with ``seed``) in representation
     ``rep``, without the two-grid estimate, with the repulsion range of nx = 48 on every mesh."""
-    c = case(wi, ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed), nx, dt, t_end, 20, log=rep.startswith("log"))
+    log_stress = ("nodal" if rep == "logN" else "pointwise") if rep.startswith("log") else None
+    c = case(wi, ten(TEN_DISKS) if seed is None else ten(TEN_DISKS, seed), nx, dt, t_end, 20, log_stress)
     c["solver"]["projected_gradient"] = rep.endswith("G")
     c["solver"]["implicit_relaxation"] = rep == "logI"
-    if rep == "logN":
-        c["solver"]["log_stress"] = "nodal"
     c["accuracy"] = {"two_grid": False}
     c["repulsion"]["range"] = nx / 48  # the same physical range on every mesh: the demo's one element at nx = 48
     return c
@@ -172,8 +171,8 @@ def main() -> None:
     for name in codes:  # when the two representations part (same mesh, step and configuration, both finished)
         stem, seed = re.fullmatch(r"(.*?)(_seed\d+)?", name).groups()
         base, _, rep = stem.rpartition("_")
-        # c against log c (cG against logG), and c against logI too
-        others = {"c": ("log", "logI"), "cG": ("logG",)}.get(rep, ())
+        # c against log c (cG against logG), and c against logI and logN too
+        others = {"c": ("log", "logI", "logN"), "cG": ("logG",)}.get(rep, ())
         for other_rep in others:
             other = f"{base}_{other_rep}{seed or ''}"
             if other not in codes or not codes[name] == codes[other] == 0:
