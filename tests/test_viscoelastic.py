@@ -6,6 +6,7 @@ a manufactured solution of the coupled system, the slowing of a disk, restart an
 from __future__ import annotations
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -641,7 +642,7 @@ def test_relaxation_jacobian_is_the_derivative_of_the_relaxation(alpha):
 
 def test_a_stalled_gmres_falls_back_to_lu(shared):
     """A conformation step that GMRES cannot do (here: limited to one iteration) is solved by MUMPS
-    LU instead, with the same answers, and counted."""
+    LU instead, with the same answers, and counted (in summary.json too)."""
     disk = [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}]
     n1 = []
     for limit in (500, 1):
@@ -649,4 +650,6 @@ def test_a_stalled_gmres_falls_back_to_lu(shared):
         sim.conformation._ksp.setTolerances(max_it=limit)
         n1.append(run_sim(sim, shared / f"gmres{limit}")["n1"])
         assert sim.conformation.direct_solves == (0 if limit == 500 else 6)
+        summary = json.loads((shared / f"gmres{limit}" / "summary.json").read_text())
+        assert summary["conformation_direct_solves"] == (0 if limit == 500 else 6)
     assert np.max(np.abs(n1[0] - n1[1])) < 1e-12

@@ -639,6 +639,8 @@ class Simulation:
                     gdot = self.frame.shear_rate
                     summary.update({
                         "weissenberg": self.fluid.weissenberg(gdot),
+                        # fine-mesh conformation steps GMRES could not do, solved by LU (since the start or restart)
+                        "conformation_direct_solves": int(self.conformation.direct_solves),
                         "mean_sigma_xy_polymer": float(mean("sigma_xy_polymer")),
                         "mean_n1_polymer": float(mean("n1_polymer")),
                         "first_normal_stress_coefficient": float(mean("n1") / gdot ** 2),
