@@ -151,6 +151,31 @@ def test_demo_quick(tmp_path, demo, extra, figures):
     assert f"outputs and figures in out/{name}" in r.stdout
     for name in figures:
         assert (folder / name).stat().st_size > 5000
+    if demo == "viscoelastic":
+        check_ten_disks_setting(folder)
+
+
+def check_ten_disks_setting(folder):
+    """The viscoelastic demo's ten disks run what the README's table says: c at Wi ≤ 0.5, log c with the
+    nodal stress at a quarter of the step at Wi ≥ 1 (``TEN_BY_WI``), each run at the step of its input."""
+    import tomllib
+
+    import numpy as np
+
+    quick_dt = 0.05
+    for wi, (log, stress, dt) in {0.0: (False, "pointwise", quick_dt), 0.5: (False, "pointwise", quick_dt),
+                                  1.0: (True, "nodal", quick_dt / 4), 2.0: (True, "nodal", quick_dt / 4)}.items():
+        run = folder / f"ten_disks_wi{wi:g}"
+        case = tomllib.loads((run / "input.toml").read_text())
+        assert case["solver"]["log_conformation"] is log, wi
+        if log:
+            assert case["solver"]["log_stress"] == stress, wi
+        assert case["time"]["dt"] == pytest.approx(dt, rel=1e-12), wi
+        fluid = case["fluid"]
+        assert (fluid["model"], fluid.get("relaxation_time", 0.0)) == ("newtonian" if wi == 0 else "oldroyd_b", wi)
+        t = np.genfromtxt(run / "bulk.csv", delimiter=",", names=True)["t"]
+        assert np.allclose(np.diff(t), dt, rtol=1e-9), wi  # the run stepped at its input's step
+        assert t[-1] == pytest.approx(0.2), wi
 
 
 @pytest.mark.parametrize("demo", ["single_particle", "ten_particles"])
