@@ -17,6 +17,7 @@ from mpi4py import MPI
 from conftest import COMM, l2_norm
 from bpf.app.case import CaseError, validate
 from bpf.app.io import read_series
+from bpf.app.plot import crossing_time, shift_average
 from bpf.app.simulation import Simulation, positive_definiteness
 from bpf.constraints.rigid import RingBlocks
 from bpf.core.conformation import Conformation, as_tensor
@@ -279,6 +280,31 @@ def test_disk_rotates_slower_in_oldroyd_b(shared):
         means[name] = float(np.mean(np.abs(p["omega"][window])))
         assert np.max(np.abs(p["u"])) < 1e-8 and np.max(np.abs(p["v"])) < 1e-8  # a centred disk stays put
     assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
+
+
+def test_ellipse_half_turn_lengthens_as_wi_squared_its_first_quarter_as_wi(shared):
+    """The a_s = 4 ellipse from rest across the flow, Oldroyd-B at Wi = 0.025, 0.05, 0.1 (β = 0.5).
+    The mirror x → −x maps γ̇ to −γ̇ and Θ to −Θ, so the O(Wi) part of the rotation rate is odd about
+    Θ = 0 and about the aligned Θ = π/2: it cancels in the time of a turn symmetric about π/2 (π/4 →
+    3π/4, on Θ averaged over the shift's period) and not in the first quarter (0 → π/2). So the
+    changes from Wi to 2Wi to 4Wi grow ×4 in the first and ×2 in the second (less the next order;
+    scripts/viscoelastic_ellipse_slowing.py: 3.8 and 1.7 at nx = 32 and 48, Δt = 0.0125 and
+    0.00625). Differences between Wi take out what the discretisation does at Wi → 0."""
+    times = {}
+    for wi in (0.025, 0.05, 0.1):
+        fluid = dict(OLDROYD_B, solvent_viscosity=0.5, polymer_viscosity=0.5, relaxation_time=wi)
+        ellipse = [{"center": [0.5, 0.5], "semi_axes": [0.3, 0.075], "theta": 0.0}]
+        out = shared / f"wi{wi:g}"
+        Simulation(case(fluid, ellipse, nx=16, dt=0.025, t_end=13.6), COMM).run(out, progress=False)
+        p = COMM.bcast(read_series(out / "particles.csv") if COMM.rank == 0 else None)
+        turned = np.abs(p["theta"] - p["theta"][0])
+        ts, mean = shift_average(p["t"], turned, 1.0)  # the shift's period L/(γ̇H)
+        times[wi] = (crossing_time(p["t"], turned, np.pi / 2),
+                     crossing_time(ts, mean, 3 * np.pi / 4) - crossing_time(ts, mean, np.pi / 4))
+    (q1, a1), (q2, a2), (q4, a4) = times[0.025], times[0.05], times[0.1]
+    assert q4 < q2 < q1 and a4 > a2 > a1, times  # faster into alignment, slower through it
+    assert 1.5 < (q4 - q2) / (q2 - q1) < 2.3, times  # O(Wi)
+    assert 3.4 < (a4 - a2) / (a2 - a1) < 4.6, times  # O(Wi²)
 
 
 def test_polymer_normal_stress_tends_to_the_second_order_fluid_limit(shared):

@@ -112,6 +112,30 @@ def full_rotation_period(t: np.ndarray, theta: np.ndarray) -> float:
     return float(t[k - 1] + (target - theta[k - 1]) * (t[k] - t[k - 1]) / (theta[k] - theta[k - 1]))
 
 
+def crossing_time(t: np.ndarray, angle: np.ndarray, value: float) -> float:
+    """The time at which the increasing series ``angle`` first reaches ``value``: the root of a
+    cubic through the four rows around the crossing (NaN if the series ends before)."""
+    k = int(np.argmax(angle >= value))
+    if angle[k] < value or k < 2 or k + 1 >= len(t):
+        return float("nan")
+    rows = slice(k - 2, k + 2)
+    cubic = np.polynomial.Polynomial.fit(t[rows], angle[rows] - value, 3)
+    roots = [r.real for r in cubic.roots() if abs(r.imag) < 1e-12 and t[k - 1] - 1e-12 <= r.real <= t[k] + 1e-12]
+    return float(roots[0]) if roots else float("nan")
+
+
+def shift_average(t: np.ndarray, series: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """The running mean of a series sampled at a fixed step over one ``period`` (trapezoidal,
+    centred), with its times: over one period of the sliding shift, L/(γ̇H), it removes the
+    oscillation the periodic images give a particle's motion at that period."""
+    n = int(round(period / (t[1] - t[0])))
+    if n < 2 or len(t) <= n or not np.allclose(np.diff(t), t[1] - t[0], rtol=1e-6):
+        raise ValueError("shift_average needs a series at a fixed step, longer than the period and at least two steps a period")
+    w = np.full(n + 1, 1.0 / n)
+    w[0] = w[-1] = 0.5 / n
+    return t[: len(t) - n] + 0.5 * n * (t[1] - t[0]), np.convolve(series, w, mode="valid")
+
+
 def time_of(run: Run, step: int) -> float:
     """The time of row ``step`` (bulk.csv's t: steps may vary with [time] adaptive)."""
     return float(run.bulk["t"][int(np.argmin(np.abs(run.bulk["step"] - step)))])
