@@ -14,11 +14,14 @@ therefore vanishes over any interval symmetric about 0 or π/2, and only there. 
   period), the times T_align of π/4 → 3π/4 (symmetric about the aligned Θ = π/2) and T_across of
   3π/4 → 5π/4 (about Θ = π, across the flow), after the start-up: both should change as Wi².
 Each with its change δ from the Newtonian run of the same mesh and step, and the ratio of the
-changes at 2Wi and Wi (2 for O(Wi), 4 for O(Wi²)).
+changes from Wi to 2Wi and from 2Wi to 4Wi (2 for O(Wi), 4 for O(Wi²)), and the least-squares fit
+δ = δ0 + a Wi + b Wi² over Wi ≤ 0.1: δ0 is what the discretisation does at Wi → 0 (c in discontinuous
+Q1 does not reproduce the Newtonian operator exactly), a the linear part.
 
 Run:  docker/run python3 scripts/viscoelastic_ellipse_slowing.py [--meshes 32 48] [--dts 0.0125]
           [--wis 0.025 0.05 0.1 0.2] [--workers 1] [--reuse]
-Writes out/viscoelastic_ellipse_slowing/<case>/ and results/viscoelastic_ellipse_slowing.csv.
+Writes out/viscoelastic_ellipse_slowing/<case>/, results/viscoelastic_ellipse_slowing.csv (one row a run)
+and results/viscoelastic_ellipse_slowing_fit.csv (the fits).
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ def turn_times(t: np.ndarray, theta: np.ndarray) -> dict[str, float]:
 
 
 MEASURES = ("t_quarter", "t_half", "T_align", "T_across")
+FIT_WI = 0.1  # the least-squares fit δ0 + a Wi + b Wi² uses the runs up to this Wi
 
 
 def main() -> None:
@@ -77,6 +81,7 @@ def main() -> None:
         for m in MEASURES:
             r[f"d_{m}"] = r[m] - n[m] if n else float("nan")
     write_rows(args.out, rows)
+    fits = []
     for (nx, dt), n in sorted(newtonian.items()):
         print(f"nx = {nx}, Δt = {dt:g}, Newtonian: " + ", ".join(f"{m} {n[m]:.5f}" for m in MEASURES))
         by_wi = {r["wi"]: r for r in rows if (r["nx"], r["dt"]) == (nx, dt) and r["wi"] > 0}
@@ -87,13 +92,17 @@ def main() -> None:
                 d = {m: [by_wi[w][m] for w in (wi, 2 * wi, 4 * wi)] for m in MEASURES}
                 print(f"  Wi = {wi:g}, {2 * wi:g}, {4 * wi:g}: ratio of the changes (2 for O(Wi), 4 for O(Wi²)) "
                       + ", ".join(f"{m} {(v[2] - v[1]) / (v[1] - v[0]):.3f}" for m, v in d.items()))
-        small = sorted(by_wi)[:2]
-        if len(small) == 2 and small[1] == 2 * small[0]:
-            w = small[0]
-            for m in ("t_half", "T_align"):
-                b = (by_wi[2 * w][m] - by_wi[w][m]) / (3 * w * w)
-                print(f"  {m}(Wi) − t_N = δ0 + b Wi² through Wi = {w:g}, {2 * w:g}: b = {b:.3f}, "
-                      f"δ0 = {by_wi[w][f'd_{m}'] - b * w * w:+.5f}")
+        fit_wi = [wi for wi in sorted(by_wi) if wi <= FIT_WI]
+        if len(fit_wi) >= 3:
+            A = np.vander(np.array(fit_wi), 3, increasing=True)
+            for m in MEASURES:
+                coef = np.linalg.lstsq(A, np.array([by_wi[wi][f"d_{m}"] for wi in fit_wi]), rcond=None)[0]
+                fits.append({"nx": nx, "dt": dt, "measure": m, "wis": " ".join(f"{w:g}" for w in fit_wi),
+                             "newtonian": n[m], "d0": coef[0], "a": coef[1], "b": coef[2]})
+                print(f"  δ{m} = δ0 + a Wi + b Wi² over Wi = {fits[-1]['wis']}: δ0 = {coef[0]:+.5f}, "
+                      f"a = {coef[1]:+.4f}, b = {coef[2]:+.4f}")
+    if fits:
+        write_rows(args.out.with_name(args.out.stem + "_fit.csv"), fits)
 
 
 if __name__ == "__main__":
