@@ -160,8 +160,6 @@ def check_ten_disks_setting(folder):
     nodal stress at a quarter of the step at Wi ≥ 1 (``TEN_BY_WI``), each run at the step of its input."""
     import tomllib
 
-    import numpy as np
-
     quick_dt = 0.05
     for wi, (log, stress, dt) in {0.0: (False, "pointwise", quick_dt), 0.5: (False, "pointwise", quick_dt),
                                   1.0: (True, "nodal", quick_dt / 4), 2.0: (True, "nodal", quick_dt / 4)}.items():
@@ -176,6 +174,23 @@ def check_ten_disks_setting(folder):
         t = np.genfromtxt(run / "bulk.csv", delimiter=",", names=True)["t"]
         assert np.allclose(np.diff(t), dt, rtol=1e-9), wi  # the run stepped at its input's step
         assert t[-1] == pytest.approx(0.2), wi
+
+
+def test_crossing_time_and_shift_average():
+    """crossing_time finds the root of a cubic through the rows exactly; shift_average removes an
+    oscillation of its period exactly and keeps a linear trend; an uneven series is refused."""
+    from bpf.app.plot import crossing_time, shift_average
+
+    t = np.arange(0.0, 5.0 + 1e-12, 0.0125)
+    trend = 0.3 * t + 0.02 * t ** 2
+    assert crossing_time(t, trend, 1.0) == pytest.approx((-0.3 + np.sqrt(0.09 + 0.08)) / 0.04, abs=1e-12)
+    assert np.isnan(crossing_time(t, trend, 10.0))
+    for step in (0.0125, 1 / 81):  # an even and an odd number of steps a period
+        t = np.arange(0.0, 5.0 + 1e-12, step)
+        ts, mean = shift_average(t, 0.7 * t + 0.05 * np.sin(2 * np.pi * t / 1.0 + 0.3), 1.0)
+        assert len(ts) == len(mean) and np.max(np.abs(mean - 0.7 * ts)) < 1e-13
+    with pytest.raises(ValueError, match="fixed step"):
+        shift_average(np.array([0.0, 0.5, 0.6, 1.0, 1.5, 2.0]), np.zeros(6), 1.0)
 
 
 @pytest.mark.parametrize("demo", ["single_particle", "ten_particles"])

@@ -287,7 +287,8 @@ def test_ellipse_half_turn_lengthens_as_wi_squared_its_first_quarter_as_wi(share
     The mirror x → −x maps γ̇ to −γ̇ and Θ to −Θ, so the O(Wi) part of the rotation rate is odd about
     Θ = 0 and about the aligned Θ = π/2: it cancels in the time of a turn symmetric about π/2 (π/4 →
     3π/4, on Θ averaged over the shift's period) and not in the first quarter (0 → π/2). So the
-    changes from Wi to 2Wi to 4Wi grow ×4 in the first and ×2 in the second (less the next order;
+    increments from Wi to 2Wi to 4Wi grow ×4 for the turn about alignment and ×2 for the first
+    quarter (less the next order;
     scripts/viscoelastic_ellipse_slowing.py: 3.7–3.8 and 1.7 on nx = 32–64, Δt = 0.0125 and
     0.00625). Differences between Wi take out what the discretisation does at Wi → 0."""
     times = {}
