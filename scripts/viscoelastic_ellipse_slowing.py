@@ -7,7 +7,8 @@ fluid on the same mesh and step (Stokes rotation does not depend on the viscosit
 Why Wi²: the mirror x → −x maps the flow at γ̇ to the flow at −γ̇ and Θ to −Θ, so the rotation rate
 is Θ' = γ̇ g0(Θ) + λγ̇² g1(Θ) + O(λ²) with g0 even and g1 odd about Θ = 0 and, the ellipse being
 symmetric, about the aligned Θ = π/2 too. The O(Wi) part of the time of a turn, −λ ∫ g1/g0² dΘ,
-therefore vanishes over any interval symmetric about 0 or π/2, and only there. Measured:
+therefore vanishes over any interval symmetric about 0 or π/2, not over the first quarter from rest
+(0 → π/2). Measured:
 * from rest, the times of the first quarter turn t(π/2) (0 → π/2, not symmetric: O(Wi)) and of the
   half turn t(π);
 * on Θ averaged over one period of the shift (L/(γ̇H) = 1; the images make ω oscillate at that
@@ -15,8 +16,8 @@ therefore vanishes over any interval symmetric about 0 or π/2, and only there. 
   3π/4 → 5π/4 (about Θ = π, across the flow), after the start-up: both should change as Wi².
 Each with its change δ from the Newtonian run of the same mesh and step, and the ratio of the
 changes from Wi to 2Wi and from 2Wi to 4Wi (2 for O(Wi), 4 for O(Wi²)), and the least-squares fit
-δ = δ0 + a Wi + b Wi² over Wi ≤ 0.1: δ0 is what the discretisation does at Wi → 0 (c in discontinuous
-Q1 does not reproduce the Newtonian operator exactly), a the linear part.
+δ = δ0 + a Wi + b Wi² over Wi ≤ 0.1: δ0 is what the discretisation does at Wi → 0 (it falls with the
+mesh), a the linear part.
 
 Run:  docker/run python3 scripts/viscoelastic_ellipse_slowing.py [--meshes 32 48] [--dts 0.0125]
           [--wis 0.025 0.05 0.1 0.2] [--workers 1] [--reuse]
