@@ -29,20 +29,13 @@ from __future__ import annotations
 
 
 import numpy as np
-from viscoelastic_convergence import SHAPES, fluid, study_parser
+from viscoelastic_convergence import case, study_parser
 
 from bpf.app.batch import run_cases
 from bpf.app.io import read_series, write_rows
 from bpf.app.plot import crossing_time, shift_average
 
 T_END = 17.0  # the Newtonian half turn in this frame takes 13.2
-
-
-def case(wi: float, nx: int, dt: float) -> dict:
-    return {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0}, "fluid": fluid(wi),
-            "mesh": {"nx": nx, "ny": nx}, "time": {"dt": dt, "t_end": T_END},
-            "accuracy": {"two_grid": False}, "output": {"checkpoint_every": 400},
-            "particle": [{"center": [0.5, 0.5], "semi_axes": list(SHAPES["ellipse"]), "theta": 0.0}]}
 
 
 def turn_times(t: np.ndarray, theta: np.ndarray) -> dict[str, float]:
@@ -65,8 +58,8 @@ def main() -> None:
     args = ap.parse_args()
     plan = {f"ellipse_wi{wi:g}_nx{nx}_dt{dt:g}": (wi, nx, dt)
             for nx in args.meshes for dt in args.dts for wi in [0.0, *args.wis]}
-    codes = run_cases({k: case(*v) for k, v in plan.items()}, args.root, workers=args.workers,
-                      reuse_complete=args.reuse)
+    cases = {k: case("ellipse", wi, nx, dt, T_END) for k, (wi, nx, dt) in plan.items()}  # the convergence study's
+    codes = run_cases(cases, args.root, workers=args.workers, reuse_complete=args.reuse)
     rows = []
     for name, (wi, nx, dt) in plan.items():
         if codes.get(name) != 0:
