@@ -19,6 +19,9 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
     """Run every case into ``root/<name>``, in the order ``queue_order`` gives by ``estimated_cost``
     (longest first, or the order that finishes first); returns the exit code per case (0: complete).
 
+    Each process gets an equal share of the cores as BLAS threads (one each when the runs side by
+    side, times their ranks, fill the machine: on 2 cores, 2 runs of one thread each).
+
     Each case file is validated first, so a bad demo fails before anything runs. A case that
     stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
     With ``reuse_complete``, a folder that already holds a finished run (summary.json) of the
@@ -31,7 +34,7 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         cost[name] = estimated_cost(resolved)
         text = dumps(resolved)
         folder = root / name
-        if reuse_complete and (folder / "summary.json").exists() and _same_case(folder / "input.toml", resolved):
+        if reuse_complete and (folder / "summary.json").exists() and same_case(folder / "input.toml", resolved):
             print(f"kept {name}: finished run of the same case in {folder}", flush=True)
             codes[name] = 0
             continue
@@ -40,9 +43,27 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         queue.append((name, folder))
     order = queue_order({name: cost[name] for name, _ in queue}, workers)
     queue.sort(key=lambda item: order.index(item[0]))
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    # the cores shared out: one BLAS thread per process when the runs (× ranks) fill the machine
+    threads = str(max(1, available_cores() // (max(1, min(workers, len(queue))) * mpi_ranks)))
+    env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads)
     running: dict[str, tuple[subprocess.Popen, float]] = {}
     total, start = len(queue) + len(codes), time.monotonic()
+    try:
+        _run_queue(queue, running, codes, total, start, root, workers, mpi_ranks, env)
+    except BaseException:
+        # interrupted (Ctrl-C, SIGTERM turned into an exception by the caller): the runs still going
+        # stop as on a signal of their own, with their series flushed and a checkpoint written
+        for proc, _ in running.values():
+            if proc.poll() is None:
+                proc.terminate()
+        for proc, _ in running.values():
+            proc.wait()
+        raise
+    return codes
+
+
+def _run_queue(queue, running, codes, total, start, root, workers, mpi_ranks, env) -> None:
+    """Start the queue's runs ``workers`` at a time; record each exit code as it ends."""
     while queue or running:
         while queue and len(running) < workers:
             name, folder = queue.pop(0)
@@ -61,7 +82,14 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
                 status = "done" if proc.returncode == 0 else f"STOPPED (exit {proc.returncode}), see {root / name / 'run.log'}"
                 print(f"[{len(codes)}/{total}] {name}: {status} in {time.monotonic() - t0:.0f} s "
                       f"(elapsed {time.monotonic() - start:.0f} s)", flush=True)
-    return codes
+
+
+def available_cores() -> int:
+    """The cores this process may run on (a batch scheduler's limit, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def makespan(costs: list[float], workers: int) -> float:
@@ -94,7 +122,7 @@ def estimated_cost(case: dict) -> float:
     return steps * case["mesh"]["nx"] * case["mesh"]["ny"]
 
 
-def _same_case(path: Path, resolved: dict) -> bool:
+def same_case(path: Path, resolved: dict) -> bool:
     """Whether the case file at ``path`` resolves (defaults filled by today's bpf) to ``resolved``."""
     try:
         return path.exists() and validate(tomllib.loads(path.read_text())) == resolved

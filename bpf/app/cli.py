@@ -3,11 +3,13 @@
     python3 -m bpf run CASE.toml --out DIR [--force] [--quiet]   run a case
     python3 -m bpf run --restart DIR                              continue an interrupted run
     python3 -m bpf plot DIR [...]                                 standard figures of a run
+    python3 -m bpf sweep CASE.toml --vary KEY V1 V2 ... --out DIR  a parameter sweep (bpf/app/sweep.py)
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -28,6 +30,19 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", type=Path, help="folder for the PNGs (default: RUN_DIR/figures)")
     plot.add_argument("--jeffery", action="store_true", help="overlay the Jeffery orbit on Θ(t)")
     plot.add_argument("--times", type=float, nargs="*", help="times of the configuration snapshots")
+    sweep = sub.add_parser("sweep", help="run a case with some values varied, side by side, into one table")
+    sweep.add_argument("case", type=Path, help="case file (TOML) the sweep starts from")
+    sweep.add_argument("--vary", nargs="+", action="append", metavar=("KEY", "VALUE"), required=True,
+                       help="a dotted key (fluid.relaxation_time, mesh.nx, particle.0.theta, particle.*.semi_axes) "
+                            "and its values, as TOML reads them; repeat for more keys (every combination)")
+    sweep.add_argument("--zip", action="store_true", help="take the --vary lists in step instead of every combination")
+    sweep.add_argument("--out", type=Path, required=True, help="folder of the sweep: one folder per case, sweep.csv")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="runs side by side (default: as many as cores, at most the cases)")
+    sweep.add_argument("--ranks", type=int, default=1, help="MPI ranks per run (mpirun -n RANKS)")
+    sweep.add_argument("--reuse", action="store_true",
+                       help="keep case folders that already hold a finished run of the same case (resume a sweep)")
+    sweep.add_argument("--force", action="store_true", help="overwrite case folders that hold another run")
     return parser
 
 
@@ -46,7 +61,85 @@ def main(argv: list[str] | None = None) -> int:
             for path in written:
                 print(path)
         return 0
+    if args.command == "sweep":
+        return _sweep(args, comm)
     return _run(args, comm)
+
+
+def _sweep(args, comm: MPI.Comm) -> int:
+    """Set up every case (all validated before anything runs), run them, tabulate them."""
+    import tomllib
+
+    from bpf.app.batch import available_cores, run_cases, same_case
+    from bpf.app.sweep import SweepError, parse_value, plot_sweep, sweep_cases, sweep_rows, write_table
+
+    def fail(message: str) -> int:
+        print(f"bpf: error: {message}", file=sys.stderr, flush=True)
+        return 2
+
+    if comm.size > 1:
+        if comm.rank == 0:
+            fail("run a sweep on one process; give each of its runs MPI ranks with --ranks")
+        return 2
+    try:
+        base = tomllib.loads(args.case.read_text())
+    except FileNotFoundError:
+        return fail(f"case file {args.case} not found")
+    except tomllib.TOMLDecodeError as err:
+        return fail(f"{args.case} is not valid TOML: {err}")
+    for vary in args.vary:
+        if len(vary) < 2:
+            return fail(f"--vary {vary[0]}: give the key and at least one value")
+    if args.ranks < 1 or (args.workers is not None and args.workers < 1):
+        return fail("--workers and --ranks must be at least 1")
+    try:
+        cases = sweep_cases(base, [(v[0], [parse_value(x) for x in v[1:]]) for v in args.vary], args.zip)
+    except SweepError as err:
+        return fail(str(err))
+    root = args.out
+    ours = {name for name, (_, case) in cases.items() if args.reuse and same_case(root / name / "input.toml", case)}
+    kept = {name for name in ours if (root / name / "summary.json").exists()}
+    held = [name for name in cases if name not in ours and (root / name / "bulk.csv").exists()]
+    if held and not args.force:
+        return fail(f"{root} already holds runs in {', '.join(held)}: --reuse keeps finished runs of the same case "
+                    "(and runs unfinished ones again), --force overwrites")
+    workers = args.workers or max(1, min(len(cases) - len(kept), available_cores() // args.ranks))
+    print(f"bpf: sweep of {len(cases)} cases into {root} ({workers} side by side, {args.ranks} rank(s) each)",
+          file=sys.stderr, flush=True)
+    interrupted = None
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        run_cases({name: case for name, (_, case) in cases.items()}, root, workers=workers,
+                  mpi_ranks=args.ranks, reuse_complete=args.reuse)
+    except KeyboardInterrupt:
+        interrupted = ("the sweep was interrupted (its runs stopped with their series and checkpoints on disk); "
+                       "run the same command with --reuse to finish it")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    keys = [v[0] for v in args.vary]
+    rows = sweep_rows(root, cases)
+    write_table(rows, keys, root / "sweep.csv")
+    figure = plot_sweep(rows, keys, root / "sweep.png")
+    for row in rows:
+        if row["status"] == "finished" and row.get("relative_viscosity") is not None:
+            err = row.get("relative_viscosity_error")
+            bar = f" ± {err:.2g} (two-grid)" if err is not None else ""
+            print(f"bpf: {row['name']}: relative viscosity {row['relative_viscosity']:.6f}{bar}", file=sys.stderr)
+        else:
+            print(f"bpf: {row['name']}: {row['status']}, see {root / row['name'] / 'run.log'}", file=sys.stderr)
+    drawn = f", figure {figure}" if figure else " (no figure: no varied value is a number, or no run finished)"
+    print(f"bpf: table {root / 'sweep.csv'}{drawn}", file=sys.stderr, flush=True)
+    if interrupted:
+        return fail(interrupted + ": finished runs are kept, unfinished ones run again")
+    stopped = [row["name"] for row in rows if row["status"] != "finished"]
+    if stopped:
+        return fail(f"{len(stopped)} of {len(rows)} runs did not finish: {', '.join(stopped)} (their rows say why; "
+                    "the finished ones are in the table)")
+    return 0
 
 
 def _run(args, comm: MPI.Comm) -> int:
