@@ -20,7 +20,8 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
     (longest first, or the order that finishes first); returns the exit code per case (0: complete).
 
     Each process gets an equal share of the cores as BLAS threads (one each when the runs side by
-    side, times their ranks, fill the machine: on 2 cores, 2 runs of one thread each).
+    side, times their ranks, fill the machine: on 2 cores, 2 runs of one thread each), or the
+    thread count of OPENBLAS_NUM_THREADS (OMP_NUM_THREADS) when the caller set one.
 
     Each case file is validated first, so a bad demo fails before anything runs. A case that
     stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
@@ -43,8 +44,10 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         queue.append((name, folder))
     order = queue_order({name: cost[name] for name, _ in queue}, workers)
     queue.sort(key=lambda item: order.index(item[0]))
-    # the cores shared out: one BLAS thread per process when the runs (× ranks) fill the machine
-    threads = str(max(1, available_cores() // (max(1, min(workers, len(queue))) * mpi_ranks)))
+    # the cores shared out (one BLAS thread per process when the runs × ranks fill the machine),
+    # unless the caller set a thread count: the study scripts set one, to repeat their runs exactly
+    threads = (os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS")
+               or str(max(1, available_cores() // (max(1, min(workers, len(queue))) * mpi_ranks))))
     env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads)
     running: dict[str, tuple[subprocess.Popen, float]] = {}
     total, start = len(queue) + len(codes), time.monotonic()
