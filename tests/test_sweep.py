@@ -158,9 +158,9 @@ def test_sweep_bad_input_is_a_clear_error(tmp_path):
     assert r.returncode != 0 and "--ranks" in r.stderr and not out.exists()  # ranks go to the runs, not the sweep
 
 
-def test_an_interrupted_sweep_keeps_its_runs_and_resumes(tmp_path):
+def test_an_interrupted_sweep_keeps_its_runs_and_reuse_finishes_it(tmp_path):
     case = tmp_path / "disk.toml"
-    case.write_text(DISK.replace("t_end = 0.1", "t_end = 40.0"))
+    case.write_text(DISK.replace("t_end = 0.1", "t_end = 20.0"))
     out = tmp_path / "sweep"
     args = [sys.executable, "-m", "bpf", "sweep", str(case), "--vary", "particle.0.theta", "0", "0.5",
             "--out", str(out), "--workers", "2"]
@@ -174,6 +174,20 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "interrupted" in err and "--reuse" in err, err
     rows = table(out / "sweep.csv")
+    written = {}
     for name in ("theta=0", "theta=0.5"):
         assert rows[name]["status"].startswith("stopped"), rows[name]
-        assert (out / name / "checkpoint.npz").exists() and len((out / name / "bulk.csv").read_text().splitlines()) > 5
+        assert (out / name / "checkpoint.npz").exists()
+        written[name] = (out / name / "bulk.csv").read_text().splitlines()
+        assert 5 < len(written[name]) < 402
+    # --reuse continues each from its checkpoint: one row per step, the rows written before kept
+    r = subprocess.run(args + ["--reuse"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.count("continued from its checkpoint") == 2, r.stdout
+    rows = table(out / "sweep.csv")
+    for name in ("theta=0", "theta=0.5"):
+        assert rows[name]["status"] == "finished"
+        lines = (out / name / "bulk.csv").read_text().splitlines()
+        assert [int(line.split(",")[0]) for line in lines[1:]] == list(range(401))  # steps 0..400, once each
+        checkpointed = len(written[name]) - 1  # the rows up to the checkpoint survive the restart as written
+        assert lines[:checkpointed] == written[name][:checkpointed]

@@ -26,7 +26,9 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
     Each case file is validated first, so a bad demo fails before anything runs. A case that
     stops (e.g. an overlap) is reported and the others go on; its series so far stay on disk.
     With ``reuse_complete``, a folder that already holds a finished run (summary.json) of the
-    very same resolved case is kept and not run again (long studies can be resumed).
+    very same resolved case is kept and not run again, and an unfinished run of it with a
+    checkpoint continues from there (``bpf run --restart``: the series of an uninterrupted run),
+    so that long studies and sweeps can be resumed.
     """
     root.mkdir(parents=True, exist_ok=True)
     queue, codes, cost = [], {}, {}
@@ -39,10 +41,13 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
             print(f"kept {name}: finished run of the same case in {folder}", flush=True)
             codes[name] = 0
             continue
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "input.toml").write_text(text)
-        queue.append((name, folder))
-    order = queue_order({name: cost[name] for name, _ in queue}, workers)
+        resume = (reuse_complete and (folder / "checkpoint.npz").exists() and same_case(folder / "input.toml", resolved)
+                  and same_case(folder / "case.toml", resolved))
+        if not resume:
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "input.toml").write_text(text)
+        queue.append((name, folder, resume))
+    order = queue_order({name: cost[name] for name, _, _ in queue}, workers)
     queue.sort(key=lambda item: order.index(item[0]))
     # the cores shared out (one BLAS thread per process when the runs × ranks fill the machine),
     # unless the caller set a thread count: the study scripts set one, to repeat their runs exactly
@@ -69,14 +74,15 @@ def _run_queue(queue, running, codes, total, start, root, workers, mpi_ranks, en
     """Start the queue's runs ``workers`` at a time; record each exit code as it ends."""
     while queue or running:
         while queue and len(running) < workers:
-            name, folder = queue.pop(0)
-            cmd = [sys.executable, "-m", "bpf", "run", str(folder / "input.toml"), "--out", str(folder),
-                   "--force"]
+            name, folder, resume = queue.pop(0)
+            cmd = [sys.executable, "-m", "bpf", "run"] + (["--restart", str(folder)] if resume else
+                                                          [str(folder / "input.toml"), "--out", str(folder), "--force"])
             if mpi_ranks > 1:
                 cmd = ["mpirun", "-n", str(mpi_ranks)] + cmd
-            log = open(folder / "run.log", "w")
+            log = open(folder / "run.log", "a" if resume else "w")
             running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), time.monotonic())
-            print(f"[{len(codes) + len(running)}/{total}] started {name}", flush=True)
+            how = "continued from its checkpoint" if resume else "started"
+            print(f"[{len(codes) + len(running)}/{total}] {how} {name}", flush=True)
         time.sleep(0.5)
         for name, (proc, t0) in list(running.items()):
             if proc.poll() is not None:
@@ -141,7 +147,8 @@ def demo_parser(doc: str) -> argparse.ArgumentParser:
     ap.add_argument("--ranks", type=int, default=1, help="MPI ranks per run (mpirun -n RANKS)")
     ap.add_argument("--plot-only", action="store_true", help="redraw the figures from existing run folders")
     ap.add_argument("--reuse", action="store_true",
-                    help="keep run folders that already hold a finished run of the same case (resume a demo)")
+                    help="keep run folders that already hold a finished run of the same case and continue "
+                         "unfinished ones from their checkpoints (resume a demo)")
     return ap
 
 

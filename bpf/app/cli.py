@@ -41,7 +41,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="runs side by side (default: as many as cores, at most the cases)")
     sweep.add_argument("--ranks", type=int, default=1, help="MPI ranks per run (mpirun -n RANKS)")
     sweep.add_argument("--reuse", action="store_true",
-                       help="keep case folders that already hold a finished run of the same case (resume a sweep)")
+                       help="keep case folders that already hold a finished run of the same case and continue "
+                            "unfinished ones from their checkpoints (resume a sweep)")
     sweep.add_argument("--force", action="store_true", help="overwrite case folders that hold another run")
     return parser
 
