@@ -25,7 +25,8 @@ analyses and factorises, each fresh:
   dense, left out of its graph and ordered last; and, for the step matrix, with each ring row
   numbered right after its element's velocity dofs), handed to MUMPS as PERM_IN by PETSc's LU path
   (the matrix renumbered by METIS's permutation, PETSc's ``natural`` ordering). PETSc's Cholesky
-  path ignores an ordering, so LDLᵀ cannot take one; fresh − numeric is the analysis.
+  path ignores an ordering, so LDLᵀ cannot take one here (bench/ldlt_user_ordering.py calls
+  MUMPS itself for that); fresh − numeric is the analysis, METIS's own time not included.
 Factor entries (INFOG(29)), flops (RINFOG(3)) and delayed pivots (INFOG(13)) are exact, the
 residual is that of a solve with a random right-hand side; the seconds are one run each on a
 shared machine. Appends to bench/results_factor_structure.csv.
@@ -199,8 +200,9 @@ def metis_numbered(A: PETSc.Mat, fields: dict[str, np.ndarray], last: tuple[str,
     tail = np.concatenate([np.asarray(fields[k], np.int64) for k in last if k in fields] + [np.zeros(0, np.int64)])
     ring = np.asarray(fields["ring"], np.int64) if ring_aware else np.zeros(0, np.int64)
     head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
-    G = S[head][:, head]
-    G = (abs(G) + abs(G.T)).tocsr()
+    G = S[head][:, head].tocsr()
+    G.data = np.ones_like(G.data)  # every stored entry, the superset's explicit zeros too (until 2026-12-23
+    G = (G + G.T).tocsr()          # |G| + |Gᵀ| was taken, and the sum dropped them: METIS never saw them)
     G.setdiag(0.0)
     G.eliminate_zeros()
     G.sort_indices()

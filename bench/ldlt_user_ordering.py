@@ -1,0 +1,231 @@
+"""Does an ordering of our own beat PORD in MUMPS's LDLᵀ? (issue 14's "an ordering computed once
+from the mesh's structure if it beats PORD").
+
+PETSc's Cholesky path does not pass an ordering to MUMPS (its LU path does: factor_structure.py
+--orderings measured METIS there), so this script calls MUMPS itself: ``dmumps_c`` through cffi
+(compiled once against Debian's dmumps_c.h, the struct's layout taken from the header), one
+process, the assembled matrix's upper triangle, SYM = 2 with bpf's settings (ICNTL(12) = 1,
+ICNTL(14) = 50, ICNTL(24) = 1). For a bench configuration's first step matrix (superset pattern,
+as factor_structure.py) and the plain periodic matrix of its mesh it times, in the same process:
+- MUMPS's own orderings PORD (bpf's) and AMD (ICNTL(7) = 4, 0): the reference;
+- METIS_NodeND (libmetis5, ctypes) given as PERM_IN (ICNTL(7) = 1): on the whole graph but the
+  dense gauge and rigid-body rows (numbered last), and with each ring row numbered right after
+  its element's last velocity dof (``ring_aware``);
+and reports, for each: the analysis (JOB = 1, METIS's own time added for a user ordering), the
+numeric factorisation (JOB = 2; twice, the second timed), the factor's flops (RINFOG(3)),
+entries (INFOG(29)) and delayed pivots (INFOG(13)), and the relative residual of a solve of a
+random right-hand side. The PORD row must reproduce factor_structure.py's flops for the same
+matrix (bpf's settings through PETSc): the check that this direct call is bpf's factorisation.
+Appends to bench/results_ldlt_user_ordering.csv.
+
+Run:  docker/run python3 bench/ldlt_user_ordering.py [--only ten64 ten128]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import ctypes
+import importlib
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from factor_structure import COMM, as_scipy, first_step  # noqa: E402
+
+CSV = Path(__file__).resolve().parent / "results_ldlt_user_ordering.csv"
+BUILD = Path(__file__).resolve().parent.parent / ".scratch" / "dmumps_cffi"
+
+CDEF = """
+typedef struct {
+    int sym, par, job; int comm_fortran; int icntl[60]; double cntl[15];
+    int n; int64_t nnz; int *irn; int *jcn; double *a; int *perm_in;
+    double *rhs; int nrhs, lrhs; int info[80], infog[80]; double rinfo[40], rinfog[40];
+    ...;
+} DMUMPS_STRUC_C;
+void dmumps_c(DMUMPS_STRUC_C *id);
+"""
+
+
+def dmumps():
+    """The compiled cffi module of dmumps_c (built into .scratch/ on first use)."""
+    sys.path.insert(0, str(BUILD))
+    try:
+        import _bpf_dmumps
+    except ImportError:
+        import cffi
+
+        ffi = cffi.FFI()
+        ffi.cdef(CDEF)
+        ffi.set_source("_bpf_dmumps", '#include "dmumps_c.h"', libraries=["dmumps"])
+        BUILD.mkdir(parents=True, exist_ok=True)
+        ffi.compile(tmpdir=str(BUILD), verbose=False)
+        importlib.invalidate_caches()
+        import _bpf_dmumps
+    return _bpf_dmumps
+
+
+class Mumps:
+    """One MUMPS LDLᵀ instance on one process (ICNTL(i) 1-based as in the manual)."""
+
+    def __init__(self, lib):
+        self.lib, self.ffi = lib.lib, lib.ffi
+        self.id = self.ffi.new("DMUMPS_STRUC_C *")
+        self.id.sym, self.id.par, self.id.comm_fortran = 2, 1, COMM.py2f()
+        self.call(-1)
+        for i, v in ((1, -1), (2, -1), (3, -1), (4, 0), (12, 1), (14, 50), (24, 1)):
+            self.id.icntl[i - 1] = v
+        self.keep = []
+
+    def call(self, job: int) -> float:
+        self.id.job = job
+        t0 = time.perf_counter()
+        self.lib.dmumps_c(self.id)
+        seconds = time.perf_counter() - t0
+        if self.id.infog[0] < 0:
+            raise RuntimeError(f"MUMPS JOB = {job}: INFOG(1) = {self.id.infog[0]}, INFOG(2) = {self.id.infog[1]}")
+        return seconds
+
+    def set_matrix(self, S: sp.csr_matrix) -> None:
+        """S's upper triangle (S is symmetric), explicit zeros included: they are part of the pattern
+        (its union with the lower triangle's, whose values are not added twice)."""
+        C = S.tocoo()
+        upper = C.row <= C.col
+        U = sp.coo_matrix((np.where(upper, C.data, 0.0), (np.minimum(C.row, C.col), np.maximum(C.row, C.col))),
+                          shape=S.shape).tocsr()  # duplicates summed: the lower entries add zeros
+        U = U.tocoo()
+        irn, jcn = (U.row + 1).astype(np.int32), (U.col + 1).astype(np.int32)
+        a = U.data.astype(np.float64)
+        self.keep += [irn, jcn, a]
+        self.id.n, self.id.nnz = S.shape[0], len(a)
+        self.id.irn = self.ffi.cast("int *", self.ffi.from_buffer(irn))
+        self.id.jcn = self.ffi.cast("int *", self.ffi.from_buffer(jcn))
+        self.id.a = self.ffi.cast("double *", self.ffi.from_buffer(a))
+
+    def set_ordering(self, ordering: int, perm_in: np.ndarray | None = None) -> None:
+        self.id.icntl[6] = ordering
+        if perm_in is not None:
+            p = (perm_in + 1).astype(np.int32)
+            self.keep.append(p)
+            self.id.perm_in = self.ffi.cast("int *", self.ffi.from_buffer(p))
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        x = b.astype(np.float64).copy()
+        self.keep.append(x)
+        self.id.rhs, self.id.nrhs, self.id.lrhs = self.ffi.cast("double *", self.ffi.from_buffer(x)), 1, len(x)
+        self.call(3)
+        return x
+
+    def destroy(self) -> None:
+        self.call(-2)
+
+
+def metis_order(S: sp.csr_matrix, tail: np.ndarray, ring: np.ndarray) -> tuple[np.ndarray, float]:
+    """PERM_IN (0-based pivot position of each variable) from METIS_NodeND on S + Sᵀ without the
+    ``tail`` rows (numbered last) and the ``ring`` rows (each right after its last neighbour), and
+    METIS's seconds."""
+    n = S.shape[0]
+    head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
+    G = S[head][:, head].tocsr()
+    G.data = np.ones_like(G.data)  # every stored entry, explicit zeros too (a sum of the values would drop them)
+    G = (G + G.T).tocsr()
+    G.setdiag(0.0)
+    G.eliminate_zeros()
+    G.sort_indices()
+    xadj, adjncy = G.indptr.astype(np.int32), G.indices.astype(np.int32)
+    nv = np.array([len(head)], dtype=np.int32)
+    perm, iperm = np.zeros(len(head), np.int32), np.zeros(len(head), np.int32)
+    ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, perm, iperm)]
+    t0 = time.perf_counter()
+    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], None, None, ptr[3], ptr[4])
+    seconds = time.perf_counter() - t0
+    if status != 1:
+        raise RuntimeError(f"METIS_NodeND returned {status}")
+    order = head[perm]
+    if len(ring):
+        position = np.full(n, -1)
+        position[order] = np.arange(len(order))
+        R = S[ring].tocsr()
+        after = np.maximum.reduceat(position[R.indices], R.indptr[:-1])
+        rank = np.concatenate([np.arange(len(order), dtype=float), after + 0.5])
+        order = np.concatenate([order, ring])[np.argsort(rank, kind="stable")]
+    order = np.concatenate([order, tail])
+    perm_in = np.empty(n, np.int64)
+    perm_in[order] = np.arange(n)
+    return perm_in, seconds
+
+
+def measure(lib, S: sp.csr_matrix, ordering: int, perm_in: np.ndarray | None = None) -> dict:
+    m = Mumps(lib)
+    try:
+        m.set_matrix(S)
+        m.set_ordering(ordering, perm_in)
+        analysis = m.call(1)
+        m.call(2)
+        numeric = m.call(2)
+        b = np.random.default_rng(20261223).standard_normal(S.shape[0])
+        x = m.solve(b)
+        return {"analysis_s": analysis, "numeric_s": numeric, "flops": m.id.rinfog[2], "factor_entries": m.id.infog[28],
+                "delayed_pivots": m.id.infog[12], "ordering_used": m.id.infog[6],
+                "residual": float(np.linalg.norm(S @ x - b) / np.linalg.norm(b)), "error": ""}
+    except RuntimeError as err:
+        return {"error": str(err)}
+    finally:
+        m.destroy()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="*", default=["ten64"])
+    args = ap.parse_args()
+    if COMM.size > 1:
+        raise SystemExit("ldlt_user_ordering.py is serial")
+    lib = dmumps()
+    new = not CSV.exists()
+    with CSV.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, ["date", "case", "matrix", "ordering", "unknowns", "metis_s", "analysis_s", "numeric_s",
+                                "flops", "factor_entries", "delayed_pivots", "ordering_used", "residual", "error"])
+        if new:
+            w.writeheader()
+        for name in args.only:
+            _, A, fields, plain = first_step(name)
+            step = as_scipy(A)  # its explicit zeros kept: the pattern is the superset's, as bpf's solver sees it
+            tail = np.concatenate([np.asarray(fields[k], np.int64) for k in ("gauge", "rigid") if k in fields])
+            P = as_scipy(plain)
+            runs = []
+            for label, S, t, ring in (("plain periodic matrix", P, np.zeros(0, np.int64), np.zeros(0, np.int64)),
+                                      ("step matrix", step, tail, np.zeros(0, np.int64))):
+                runs += [(label, "PORD (bpf's)", S, 4, None, 0.0), (label, "AMD", S, 0, None, 0.0)]
+                perm, secs = metis_order(S, t, ring)
+                runs.append((label, "METIS ND (PERM_IN)", S, 1, perm, secs))
+            perm, secs = metis_order(step, tail, np.asarray(fields["ring"], np.int64))
+            runs.append(("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1, perm, secs))
+            # the superset's explicit zeros dropped: the step's own nonzeros (what a fresh analysis would see)
+            own = step.copy()
+            own.eliminate_zeros()
+            runs += [("step's nonzeros only", "PORD (bpf's)", own, 4, None, 0.0)]
+            perm, secs = metis_order(own, tail, np.zeros(0, np.int64))
+            runs += [("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, perm, secs),
+                     ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, perm, secs)]
+            for label, how, S, ordering, perm, secs in runs:
+                r = measure(lib, S, ordering, perm)
+                row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label, "ordering": how,
+                       "unknowns": S.shape[0], "metis_s": secs, **r}
+                w.writerow({k: row.get(k, "") for k in w.fieldnames})
+                fh.flush()
+                if r["error"]:
+                    print(f"{name} {label:21s} {how:52s} failed: {r['error']}", flush=True)
+                else:
+                    print(f"{name} {label:21s} {how:52s} flops={r['flops'] / 1e9:6.2f}G "
+                          f"entries={r['factor_entries'] / 1e6:6.2f}M "
+                          f"delayed={r['delayed_pivots']:6d} analysis={r['analysis_s'] + secs:.3f}s (METIS {secs:.3f}) "
+                          f"numeric={r['numeric_s']:.3f}s residual={r['residual']:.1e}", flush=True)
+    print(f"appended to {CSV}")
+
+
+if __name__ == "__main__":
+    main()
