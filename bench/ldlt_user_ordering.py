@@ -9,8 +9,11 @@ ICNTL(14) = 50, ICNTL(24) = 1). For a bench configuration's first step matrix (s
 as factor_structure.py) and the plain periodic matrix of its mesh it times, in the same process:
 - MUMPS's own orderings PORD (bpf's) and AMD (ICNTL(7) = 4, 0): the reference;
 - METIS_NodeND (libmetis5, ctypes) given as PERM_IN (ICNTL(7) = 1): on the whole graph but the
-  dense gauge and rigid-body rows (numbered last), and with each ring row numbered right after
-  its element's last velocity dof (``ring_aware``);
+  dense gauge and rigid-body rows (numbered last), with each ring row numbered right after its
+  element's last velocity dof (``ring_aware``), and on the quotient graph of supervariables
+  (a velocity node, a cell's pressure dofs, a ring point's or a frame row pair's two rows: one
+  weighted vertex each, ``metis_compressed``); also METIS's ordering of the step's nonzeros alone
+  given to the superset matrix (an ordering that did not see the pattern);
 and reports, for each: the analysis (JOB = 1, METIS's own time added for a user ordering), the
 numeric factorisation (JOB = 2; twice, the second timed), the factor's flops (RINFOG(3)),
 entries (INFOG(29)) and delayed pivots (INFOG(13)), and the relative residual of a solve of a
@@ -18,7 +21,7 @@ random right-hand side. The PORD row must reproduce factor_structure.py's flops 
 matrix (bpf's settings through PETSc): the check that this direct call is bpf's factorisation.
 Appends to bench/results_ldlt_user_ordering.csv.
 
-Run:  docker/run python3 bench/ldlt_user_ordering.py [--only ten64 ten128]
+Run:  docker/run python3 bench/ldlt_user_ordering.py [--only ten64 ten128] [--compressed-only]
 """
 
 from __future__ import annotations
@@ -159,6 +162,49 @@ def metis_order(S: sp.csr_matrix, tail: np.ndarray, ring: np.ndarray) -> tuple[n
     return perm_in, seconds
 
 
+def supervariables(fields: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """A supervariable per variable: both velocity components of a node, the three pressure dofs
+    of a cell, both components of a ring point or a frame-constraint row pair; the rest alone."""
+    group = np.arange(n)
+    for name, size in (("u", 2), ("p", 3), ("ring", 2), ("sliding", 2), ("periodic", 2)):
+        rows = np.sort(np.asarray(fields.get(name, []), np.int64))
+        if len(rows) % size == 0 and len(rows):
+            group[rows] = rows[::size].repeat(size)
+    return np.unique(group, return_inverse=True)[1]
+
+
+def metis_compressed(S: sp.csr_matrix, tail: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, float]:
+    """PERM_IN from METIS_NodeND on the quotient graph of ``group``'s supervariables (weighted by
+    their sizes; the ``tail`` rows left out and numbered last), each supervariable's members
+    consecutive; the seconds include building the quotient graph."""
+    n = S.shape[0]
+    t0 = time.perf_counter()
+    head = np.setdiff1d(np.arange(n), tail)
+    g = np.unique(group[head], return_inverse=True)[1]
+    m = g.max() + 1
+    P = sp.csr_matrix((np.ones(len(head)), (np.arange(len(head)), g)), shape=(len(head), m))
+    G = S[head][:, head].tocsr()
+    G.data = np.ones_like(G.data)
+    Q = (P.T @ (G + G.T) @ P).tocsr()
+    Q.setdiag(0.0)
+    Q.eliminate_zeros()
+    Q.sort_indices()
+    xadj, adjncy = Q.indptr.astype(np.int32), Q.indices.astype(np.int32)
+    vwgt = np.bincount(g).astype(np.int32)
+    nv = np.array([m], dtype=np.int32)
+    perm, iperm = np.zeros(m, np.int32), np.zeros(m, np.int32)
+    ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, vwgt, perm, iperm)]
+    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], ptr[3], None, ptr[4], ptr[5])
+    if status != 1:
+        raise RuntimeError(f"METIS_NodeND returned {status}")
+    rank = iperm[g].astype(float) + np.arange(len(head)) / len(head)  # members in their natural order
+    order = np.concatenate([head[np.argsort(rank, kind="stable")], tail])
+    seconds = time.perf_counter() - t0
+    perm_in = np.empty(n, np.int64)
+    perm_in[order] = np.arange(n)
+    return perm_in, seconds
+
+
 def measure(lib, S: sp.csr_matrix, ordering: int, perm_in: np.ndarray | None = None) -> dict:
     m = Mumps(lib)
     try:
@@ -181,6 +227,8 @@ def measure(lib, S: sp.csr_matrix, ordering: int, perm_in: np.ndarray | None = N
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64"])
+    ap.add_argument("--compressed-only", action="store_true",
+                    help="only the step matrix: PORD, METIS, and METIS on the compressed graph")
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("ldlt_user_ordering.py is serial")
@@ -204,6 +252,8 @@ def main() -> None:
                 runs.append((label, "METIS ND (PERM_IN)", S, 1, perm, secs))
             perm, secs = metis_order(step, tail, np.asarray(fields["ring"], np.int64))
             runs.append(("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1, perm, secs))
+            perm, secs = metis_compressed(step, tail, supervariables(fields, step.shape[0]))
+            runs.append(("step matrix", "METIS ND of nodes, cells, points (PERM_IN)", step, 1, perm, secs))
             # the superset's explicit zeros dropped: the step's own nonzeros (what a fresh analysis would see)
             own = step.copy()
             own.eliminate_zeros()
@@ -211,6 +261,9 @@ def main() -> None:
             perm, secs = metis_order(own, tail, np.zeros(0, np.int64))
             runs += [("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, perm, secs),
                      ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, perm, secs)]
+            if args.compressed_only:
+                wanted = ("PORD (bpf's)", "METIS ND (PERM_IN)", "METIS ND of nodes, cells, points (PERM_IN)")
+                runs = [r for r in runs if r[0] == "step matrix" and r[1] in wanted]
             for label, how, S, ordering, perm, secs in runs:
                 r = measure(lib, S, ordering, perm)
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label, "ordering": how,
