@@ -191,3 +191,53 @@ def test_an_interrupted_sweep_keeps_its_runs_and_reuse_finishes_it(tmp_path):
         assert [int(line.split(",")[0]) for line in lines[1:]] == list(range(401))  # steps 0..400, once each
         checkpointed = len(written[name]) - 1  # the rows up to the checkpoint survive the restart as written
         assert lines[:checkpointed] == written[name][:checkpointed]
+
+
+def test_placement_draws_the_ten_particle_demo_configuration_again():
+    import tomllib
+
+    from bpf.app.case import CaseError, _placement, dumps, validate
+    from bpf.core.frame import Frame
+    from bpf.particles.placement import random_configuration
+    from bpf.particles.shapes import Ellipse
+
+    raw = tomllib.loads(DISK.replace("[0.1, 0.1]", "[0.2, 0.05]"))
+    raw["placement"] = {"seed": 20051127, "count": 10, "min_gap": 0.02}  # demos/ten_particles.py's ellipses
+    case = validate(raw)
+    X, theta = random_configuration(Frame(1.0, 1.0, 1.0, 1.0), [Ellipse(0.2, 0.05)] * 10, 20051127, 0.02)
+    assert [p["center"] for p in case["particle"]] == X.tolist() and [p["theta"] for p in case["particle"]] == theta.tolist()
+    assert all(p["semi_axes"] == [0.2, 0.05] for p in case["particle"])
+    assert validate(tomllib.loads(dumps(case))) == case  # the resolved case (case.toml) draws itself again
+    other = validate(dict(raw, placement={"seed": 1, "count": 10, "min_gap": 0.02}))
+    assert [p["center"] for p in other["particle"]] != [p["center"] for p in case["particle"]]
+    for placement, words in (({"count": 3}, "needs placement.seed"), ({"seed": 1, "min_gap": -0.1}, "min_gap must be"),
+                             ({"seed": 1, "count": 400}, "would cover 1257 %")):
+        with pytest.raises(CaseError, match=words):
+            validate(dict(raw, placement=placement))
+    two = dict(raw, particle=raw["particle"] * 2, placement={"seed": 1, "count": 3})
+    with pytest.raises(CaseError, match="has 2"):
+        validate(two)
+    crowded = validate(dict(raw, placement={"seed": 1, "count": 2, "min_gap": 0.0}))
+    crowded["placement"].update(count=2, min_gap=2.0)  # farther apart than the frame allows
+    crowded["particle"] = crowded["particle"][:1]
+    errors: list[str] = []
+    _placement(crowded, errors, max_tries=200)
+    assert len(errors) == 1 and "could not place 2 particles with gap 2.0 in 200 tries" in errors[0]
+
+
+def test_a_sweep_over_placement_seeds(tmp_path):
+    case = tmp_path / "disks.toml"
+    case.write_text(DISK.replace("nx = 8\nny = 8", "nx = 16\nny = 16").replace("[0.1, 0.1]", "[0.08, 0.08]")
+                    + "[placement]\ncount = 4\nmin_gap = 0.05\n")
+    out = tmp_path / "sweep"
+    r = bpf("sweep", str(case), "--vary", "placement.seed", "1", "2", "--out", str(out))
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = table(out / "sweep.csv")
+    assert float(rows["seed=1"]["area_fraction"]) == pytest.approx(4 * math.pi * 0.08 ** 2, rel=1e-12)
+    first = {}
+    for name in ("seed=1", "seed=2"):
+        with open(out / name / "particles.csv", newline="") as fh:
+            first[name] = [(float(p["x"]), float(p["y"])) for p in csv.DictReader(fh) if p["step"] == "0"]
+        assert len(first[name]) == 4
+    assert first["seed=1"] != first["seed=2"]  # one configuration each
+    assert rows["seed=1"]["relative_viscosity"] != rows["seed=2"]["relative_viscosity"]

@@ -99,6 +99,14 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
         "stiffness": (float, 100.0, "repulsion stiffness k: |F| = k η|γ̇| b_max ((ρ − g)/ρ)²"),
         "range": (float, 1.0, "repulsion range ρ, in element sizes"),
     },
+    "placement": {
+        "seed": (int, OPTIONAL, "draw the particles' centres and orientations at random with this seed "
+                                "(bpf.particles.placement), in place of the [[particle]] entries' center and theta"),
+        "count": (int, 0, "with seed: this many particles of the one [[particle]] entry's shape (0: the entries' "
+                          "shapes as given)"),
+        "min_gap": (float, 0.0, "with seed: the smallest gap between any two particles and their periodic images "
+                                "at shift 0"),
+    },
     "output": {
         "fields_every": (int, 0, "write velocity/pressure/shear-rate fields every N steps (0: never)"),
         "progress_every": (float, 10.0, "seconds between progress lines when not on a terminal"),
@@ -216,6 +224,8 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
     _solver(case, errors)
     _time_step(case, errors)
     case["particle"] = _particles(raw.get("particle", []), errors)
+    if not errors:
+        case["particle"] = _placement(case, errors)
     if errors:
         raise CaseError("invalid case:\n  - " + "\n  - ".join(errors))
     return case
@@ -403,6 +413,49 @@ def _particles(particles: Any, errors: list[str]) -> list[dict[str, Any]]:
                 errors.append(f"{where}.semi_axes must be [major, minor] with major >= minor, got {axes}")
         out_particles.append(out)
     return out_particles
+
+
+def _placement(case: dict[str, Any], errors: list[str], max_tries: int = 50000) -> list[dict[str, Any]]:
+    """The particles, drawn at random when [placement] gives a seed: the same seed, shapes and
+    frame give the same centres and angles, so the resolved case (case.toml) records them and a
+    sweep over placement.seed runs one configuration each."""
+    place, particles = case["placement"], case["particle"]
+    if not place["min_gap"] >= 0:
+        errors.append(f"placement.min_gap must be >= 0, got {place['min_gap']}")
+    if place["count"] < 0:
+        errors.append(f"placement.count must be >= 0, got {place['count']}")
+    if "seed" not in place:
+        if place["count"] > 0:
+            errors.append("placement.count needs placement.seed (the particles are drawn at random)")
+        return particles
+    if place["count"] > 0 and len(particles) != 1:
+        errors.append(f"placement.count = {place['count']} copies the shape of one [[particle]] entry; "
+                      f"the case has {len(particles)}")
+    elif not particles:
+        errors.append("placement.seed: the case has no [[particle]] entries to place")
+    if errors:
+        return particles
+    from bpf.core.frame import Frame
+    from bpf.particles.placement import random_configuration
+    from bpf.particles.shapes import Ellipse
+
+    given = particles * place["count"] if place["count"] > 0 else particles
+    frame = case["frame"]
+    covered = sum(math.pi * p["semi_axes"][0] * p["semi_axes"][1] for p in given) / (frame["length"] * frame["height"])
+    if covered >= 0.7:  # beyond random sequential packing (disks jam at 0.547): the draw would only time out
+        errors.append(f"placement: {len(given)} particles would cover {100 * covered:.0f} % of the frame; random placement "
+                      "cannot reach 70 % (fewer or smaller particles, or a larger frame)")
+        return particles
+    try:
+        centers, thetas = random_configuration(Frame(frame["length"], frame["height"], frame["shear_rate"], 1.0),
+                                               [Ellipse(*p["semi_axes"]) for p in given], place["seed"], place["min_gap"],
+                                               max_tries=max_tries)
+    except RuntimeError as err:
+        errors.append(f"placement: {err}; fewer or smaller particles, a smaller min_gap or a larger frame")
+        return particles
+    place["count"] = 0  # resolved: the drawn particles are the entries, and drawing again from them gives them
+    return [{"center": [float(x), float(y)], "semi_axes": list(p["semi_axes"]), "theta": float(t)}
+            for p, (x, y), t in zip(given, centers, thetas)]
 
 
 def load(path: str | Path) -> dict[str, Any]:
