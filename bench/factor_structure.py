@@ -189,30 +189,43 @@ def renumbered(A: PETSc.Mat, numbering: str) -> PETSc.Mat:
     return A if numbering == "natural" else A.permute(rows, rows)
 
 
-def metis_numbered(A: PETSc.Mat, fields: dict[str, np.ndarray], last: tuple[str, ...] = ("gauge", "rigid"),
-                   ring_aware: bool = False) -> PETSc.Mat:
-    """A symmetrically renumbered by METIS_NodeND (libmetis5, 32-bit indices, default options) of
-    the graph of A + Aᵀ without the rows of ``last`` (dense: a gauge row, a particle's rigid-body
-    row), which are numbered last. ``ring_aware``: the ring rows are left out of METIS's graph too,
-    and each is numbered right after the last of its neighbours (its element's velocity dofs)."""
-    S = as_scipy(A)
-    n = S.shape[0]
-    tail = np.concatenate([np.asarray(fields[k], np.int64) for k in last if k in fields] + [np.zeros(0, np.int64)])
-    ring = np.asarray(fields["ring"], np.int64) if ring_aware else np.zeros(0, np.int64)
-    head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
-    G = S[head][:, head].tocsr()
-    G.data = np.ones_like(G.data)  # every stored entry, the superset's explicit zeros too (until 2026-12-23
-    G = (G + G.T).tocsr()          # |G| + |Gᵀ| was taken, and the sum dropped them: METIS never saw them)
+def node_nd(G: sp.csr_matrix, vwgt: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """METIS_NodeND (libmetis5, 32-bit indices, default options) of the graph with adjacency G
+    (symmetric, no diagonal) and optional vertex weights: METIS's perm (new position i holds
+    vertex perm[i]) and its seconds."""
+    xadj, adjncy = G.indptr.astype(np.int32), G.indices.astype(np.int32)
+    nv = np.array([G.shape[0]], dtype=np.int32)
+    perm, iperm = np.zeros(G.shape[0], np.int32), np.zeros(G.shape[0], np.int32)
+    weights = None if vwgt is None else np.ascontiguousarray(vwgt, dtype=np.int32)
+    ptr = [None if a is None else a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, weights, perm, iperm)]
+    t0 = time.perf_counter()
+    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], ptr[3], None, ptr[4], ptr[5])
+    seconds = time.perf_counter() - t0
+    if status != 1:  # METIS_OK
+        raise RuntimeError(f"METIS_NodeND returned {status}")
+    return perm, seconds
+
+
+def pattern_graph(S: sp.csr_matrix) -> sp.csr_matrix:
+    """The adjacency of S + Sᵀ over every stored entry (explicit zeros too: until 2026-12-23
+    |S| + |Sᵀ| was taken, and the sum dropped them, so METIS never saw the superset's entries)."""
+    G = S.tocsr(copy=True)
+    G.data = np.ones_like(G.data)
+    G = (G + G.T).tocsr()
     G.setdiag(0.0)
     G.eliminate_zeros()
     G.sort_indices()
-    xadj, adjncy = G.indptr.astype(np.int32), G.indices.astype(np.int32)
-    nv = np.array([len(head)], dtype=np.int32)
-    perm, iperm = np.zeros(len(head), np.int32), np.zeros(len(head), np.int32)
-    ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, perm, iperm)]
-    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], None, None, ptr[3], ptr[4])
-    if status != 1:  # METIS_OK
-        raise RuntimeError(f"METIS_NodeND returned {status}")
+    return G
+
+
+def metis_order(S: sp.csr_matrix, tail: np.ndarray, ring: np.ndarray) -> tuple[np.ndarray, float]:
+    """A numbering of S's rows (new position i holds old row order[i]) by METIS_NodeND of its
+    pattern without the ``tail`` rows (dense: a gauge row, a particle's rigid-body row; numbered
+    last) and without the ``ring`` rows, each of which is numbered right after the last of its
+    neighbours (its element's velocity dofs); and METIS's seconds."""
+    n = S.shape[0]
+    head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
+    perm, seconds = node_nd(pattern_graph(S[head][:, head]))
     order = head[perm]
     if len(ring):
         position = np.full(n, -1)
@@ -221,7 +234,17 @@ def metis_numbered(A: PETSc.Mat, fields: dict[str, np.ndarray], last: tuple[str,
         after = np.maximum.reduceat(position[R.indices], R.indptr[:-1])  # each ring row's last neighbour
         rank = np.concatenate([np.arange(len(order), dtype=float), after + 0.5])
         order = np.concatenate([order, ring])[np.argsort(rank, kind="stable")]
-    order = np.concatenate([order, tail])  # new position i holds old row order[i]
+    return np.concatenate([order, tail]), seconds
+
+
+def metis_numbered(A: PETSc.Mat, fields: dict[str, np.ndarray], last: tuple[str, ...] = ("gauge", "rigid"),
+                   ring_aware: bool = False) -> PETSc.Mat:
+    """A symmetrically renumbered by ``metis_order`` (the rows of ``last`` numbered last; with
+    ``ring_aware`` each ring row right after its element's velocity dofs)."""
+    S = as_scipy(A)
+    tail = np.concatenate([np.asarray(fields[k], np.int64) for k in last if k in fields] + [np.zeros(0, np.int64)])
+    ring = np.asarray(fields["ring"], np.int64) if ring_aware else np.zeros(0, np.int64)
+    order, _ = metis_order(S, tail, ring)
     return serial_aij(S[order][:, order])
 
 

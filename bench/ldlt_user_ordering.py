@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import ctypes
 import importlib
 import sys
 import time
@@ -38,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from factor_structure import COMM, as_scipy, first_step  # noqa: E402
+from factor_structure import COMM, as_scipy, first_step, metis_order, node_nd, pattern_graph  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_ldlt_user_ordering.csv"
 BUILD = Path(__file__).resolve().parent.parent / ".scratch" / "dmumps_cffi"
@@ -127,39 +126,11 @@ class Mumps:
         self.call(-2)
 
 
-def metis_order(S: sp.csr_matrix, tail: np.ndarray, ring: np.ndarray) -> tuple[np.ndarray, float]:
-    """PERM_IN (0-based pivot position of each variable) from METIS_NodeND on S + Sᵀ without the
-    ``tail`` rows (numbered last) and the ``ring`` rows (each right after its last neighbour), and
-    METIS's seconds."""
-    n = S.shape[0]
-    head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
-    G = S[head][:, head].tocsr()
-    G.data = np.ones_like(G.data)  # every stored entry, explicit zeros too (a sum of the values would drop them)
-    G = (G + G.T).tocsr()
-    G.setdiag(0.0)
-    G.eliminate_zeros()
-    G.sort_indices()
-    xadj, adjncy = G.indptr.astype(np.int32), G.indices.astype(np.int32)
-    nv = np.array([len(head)], dtype=np.int32)
-    perm, iperm = np.zeros(len(head), np.int32), np.zeros(len(head), np.int32)
-    ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, perm, iperm)]
-    t0 = time.perf_counter()
-    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], None, None, ptr[3], ptr[4])
-    seconds = time.perf_counter() - t0
-    if status != 1:
-        raise RuntimeError(f"METIS_NodeND returned {status}")
-    order = head[perm]
-    if len(ring):
-        position = np.full(n, -1)
-        position[order] = np.arange(len(order))
-        R = S[ring].tocsr()
-        after = np.maximum.reduceat(position[R.indices], R.indptr[:-1])
-        rank = np.concatenate([np.arange(len(order), dtype=float), after + 0.5])
-        order = np.concatenate([order, ring])[np.argsort(rank, kind="stable")]
-    order = np.concatenate([order, tail])
-    perm_in = np.empty(n, np.int64)
-    perm_in[order] = np.arange(n)
-    return perm_in, seconds
+def perm_in(order: np.ndarray) -> np.ndarray:
+    """MUMPS's PERM_IN (0-based here: the pivot position of each variable) of a numbering."""
+    p = np.empty(len(order), np.int64)
+    p[order] = np.arange(len(order))
+    return p
 
 
 def supervariables(fields: dict[str, np.ndarray], n: int) -> np.ndarray:
@@ -174,35 +145,20 @@ def supervariables(fields: dict[str, np.ndarray], n: int) -> np.ndarray:
 
 
 def metis_compressed(S: sp.csr_matrix, tail: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, float]:
-    """PERM_IN from METIS_NodeND on the quotient graph of ``group``'s supervariables (weighted by
-    their sizes; the ``tail`` rows left out and numbered last), each supervariable's members
+    """A numbering by METIS_NodeND of the quotient graph of ``group``'s supervariables (weighted
+    by their sizes; the ``tail`` rows left out and numbered last), each supervariable's members
     consecutive; the seconds include building the quotient graph."""
     n = S.shape[0]
     t0 = time.perf_counter()
     head = np.setdiff1d(np.arange(n), tail)
     g = np.unique(group[head], return_inverse=True)[1]
-    m = g.max() + 1
-    P = sp.csr_matrix((np.ones(len(head)), (np.arange(len(head)), g)), shape=(len(head), m))
-    G = S[head][:, head].tocsr()
-    G.data = np.ones_like(G.data)
-    Q = (P.T @ (G + G.T) @ P).tocsr()
-    Q.setdiag(0.0)
-    Q.eliminate_zeros()
-    Q.sort_indices()
-    xadj, adjncy = Q.indptr.astype(np.int32), Q.indices.astype(np.int32)
-    vwgt = np.bincount(g).astype(np.int32)
-    nv = np.array([m], dtype=np.int32)
-    perm, iperm = np.zeros(m, np.int32), np.zeros(m, np.int32)
-    ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, vwgt, perm, iperm)]
-    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], ptr[3], None, ptr[4], ptr[5])
-    if status != 1:
-        raise RuntimeError(f"METIS_NodeND returned {status}")
+    P = sp.csr_matrix((np.ones(len(head)), (np.arange(len(head)), g)), shape=(len(head), g.max() + 1))
+    Q = pattern_graph((P.T @ pattern_graph(S[head][:, head]) @ P).tocsr())
+    perm, _ = node_nd(Q, np.bincount(g))
+    iperm = np.empty_like(perm)
+    iperm[perm] = np.arange(len(perm))
     rank = iperm[g].astype(float) + np.arange(len(head)) / len(head)  # members in their natural order
-    order = np.concatenate([head[np.argsort(rank, kind="stable")], tail])
-    seconds = time.perf_counter() - t0
-    perm_in = np.empty(n, np.int64)
-    perm_in[order] = np.arange(n)
-    return perm_in, seconds
+    return np.concatenate([head[np.argsort(rank, kind="stable")], tail]), time.perf_counter() - t0
 
 
 def measure(lib, S: sp.csr_matrix, ordering: int, perm_in: np.ndarray | None = None) -> dict:
@@ -248,19 +204,19 @@ def main() -> None:
             for label, S, t, ring in (("plain periodic matrix", P, np.zeros(0, np.int64), np.zeros(0, np.int64)),
                                       ("step matrix", step, tail, np.zeros(0, np.int64))):
                 runs += [(label, "PORD (bpf's)", S, 4, None, 0.0), (label, "AMD", S, 0, None, 0.0)]
-                perm, secs = metis_order(S, t, ring)
-                runs.append((label, "METIS ND (PERM_IN)", S, 1, perm, secs))
-            perm, secs = metis_order(step, tail, np.asarray(fields["ring"], np.int64))
-            runs.append(("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1, perm, secs))
-            perm, secs = metis_compressed(step, tail, supervariables(fields, step.shape[0]))
-            runs.append(("step matrix", "METIS ND of nodes, cells, points (PERM_IN)", step, 1, perm, secs))
+                order, secs = metis_order(S, t, ring)
+                runs.append((label, "METIS ND (PERM_IN)", S, 1, perm_in(order), secs))
+            order, secs = metis_order(step, tail, np.asarray(fields["ring"], np.int64))
+            runs.append(("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1, perm_in(order), secs))
+            order, secs = metis_compressed(step, tail, supervariables(fields, step.shape[0]))
+            runs.append(("step matrix", "METIS ND of nodes, cells, points (PERM_IN)", step, 1, perm_in(order), secs))
             # the superset's explicit zeros dropped: the step's own nonzeros (what a fresh analysis would see)
             own = step.copy()
             own.eliminate_zeros()
             runs += [("step's nonzeros only", "PORD (bpf's)", own, 4, None, 0.0)]
-            perm, secs = metis_order(own, tail, np.zeros(0, np.int64))
-            runs += [("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, perm, secs),
-                     ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, perm, secs)]
+            order, secs = metis_order(own, tail, np.zeros(0, np.int64))
+            runs += [("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, perm_in(order), secs),
+                     ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, perm_in(order), secs)]
             if args.compressed_only:
                 wanted = ("PORD (bpf's)", "METIS ND (PERM_IN)", "METIS ND of nodes, cells, points (PERM_IN)")
                 runs = [r for r in runs if r[0] == "step matrix" and r[1] in wanted]
