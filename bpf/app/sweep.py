@@ -101,7 +101,7 @@ def sweep_cases(base: dict[str, Any], vary: list[tuple[str, list[Any]]], zipped:
     if zipped and len({len(v) for _, v in vary}) > 1:
         raise SweepError("--zip needs lists of one length; got " + ", ".join(f"{k}: {len(v)}" for k, v in vary))
     short = [k.split(".")[-1] for k in keys]
-    names = [k if short.count(s) > 1 else s for k, s in zip(keys, short)]
+    names = [label(k.replace("*", "all")) if short.count(s) > 1 else s for k, s in zip(keys, short)]
     combos = zip(*(v for _, v in vary)) if zipped else itertools.product(*(v for _, v in vary))
     cases: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {}
     problems: list[str] = []
