@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from bpf.app.sweep import SweepError, label, parse_value, plot_sweep, set_value, sweep_cases
+from bpf.app.plot import plot_sweep
+from bpf.app.sweep import SweepError, label, parse_value, set_value, sweep_cases
 
 pytestmark = pytest.mark.serial_only
 

@@ -37,12 +37,12 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         cost[name] = estimated_cost(resolved)
         text = dumps(resolved)
         folder = root / name
-        if reuse_complete and (folder / "summary.json").exists() and same_case(folder / "input.toml", resolved):
+        ours = reuse_complete and same_case(folder / "input.toml", resolved)
+        if ours and (folder / "summary.json").exists():
             print(f"kept {name}: finished run of the same case in {folder}", flush=True)
             codes[name] = 0
             continue
-        resume = (reuse_complete and (folder / "checkpoint.npz").exists() and same_case(folder / "input.toml", resolved)
-                  and same_case(folder / "case.toml", resolved))
+        resume = ours and (folder / "checkpoint.npz").exists() and same_case(folder / "case.toml", resolved)
         if not resume:
             folder.mkdir(parents=True, exist_ok=True)
             (folder / "input.toml").write_text(text)

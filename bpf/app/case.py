@@ -458,16 +458,20 @@ def _placement(case: dict[str, Any], errors: list[str], max_tries: int = 50000) 
             for p, (x, y), t in zip(given, centers, thetas)]
 
 
-def load(path: str | Path) -> dict[str, Any]:
-    """Read and validate a case file."""
+def read_raw(path: str | Path) -> dict[str, Any]:
+    """A case file's TOML, not yet validated (a sweep varies it first)."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise CaseError(f"case file not found: {path}") from None
     except tomllib.TOMLDecodeError as err:
         raise CaseError(f"{path} is not valid TOML: {err}") from None
-    return validate(raw)
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """Read and validate a case file."""
+    return validate(read_raw(path))
 
 
 def dumps(case: dict[str, Any]) -> str:

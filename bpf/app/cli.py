@@ -57,8 +57,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 written = standard_figures(args.run_dir, args.out, jeffery=args.jeffery, times=args.times)
             except (FileNotFoundError, ValueError) as err:
-                print(f"bpf: error: {err}", file=sys.stderr)
-                return 2
+                return _error(str(err), comm)
             for path in written:
                 print(path)
         return 0
@@ -67,27 +66,29 @@ def main(argv: list[str] | None = None) -> int:
     return _run(args, comm)
 
 
+def _error(message: str, comm: MPI.Comm, code: int = 2) -> int:
+    """A clear error on rank 0, no traceback; the exit code."""
+    if comm.rank == 0:
+        print(f"bpf: error: {message}", file=sys.stderr, flush=True)
+    return code
+
+
 def _sweep(args, comm: MPI.Comm) -> int:
     """Set up every case (all validated before anything runs), run them, tabulate them."""
-    import tomllib
-
     from bpf.app.batch import available_cores, run_cases, same_case
-    from bpf.app.sweep import SweepError, parse_value, plot_sweep, sweep_cases, sweep_rows, write_table
+    from bpf.app.case import CaseError, read_raw
+    from bpf.app.sweep import SweepError, parse_value, sweep_cases, sweep_rows, write_table
+    from bpf.app.plot import plot_sweep
 
     def fail(message: str) -> int:
-        print(f"bpf: error: {message}", file=sys.stderr, flush=True)
-        return 2
+        return _error(message, comm)
 
     if comm.size > 1:
-        if comm.rank == 0:
-            fail("run a sweep on one process; give each of its runs MPI ranks with --ranks")
-        return 2
+        return fail("run a sweep on one process; give each of its runs MPI ranks with --ranks")
     try:
-        base = tomllib.loads(args.case.read_text())
-    except FileNotFoundError:
-        return fail(f"case file {args.case} not found")
-    except tomllib.TOMLDecodeError as err:
-        return fail(f"{args.case} is not valid TOML: {err}")
+        base = read_raw(args.case)
+    except CaseError as err:
+        return fail(str(err))
     for vary in args.vary:
         if len(vary) < 2:
             return fail(f"--vary {vary[0]}: give the key and at least one value")
@@ -103,7 +104,7 @@ def _sweep(args, comm: MPI.Comm) -> int:
     held = [name for name in cases if name not in ours and (root / name / "bulk.csv").exists()]
     if held and not args.force:
         return fail(f"{root} already holds runs in {', '.join(held)}: --reuse keeps finished runs of the same case "
-                    "(and runs unfinished ones again), --force overwrites")
+                    "(and continues unfinished ones from their checkpoints), --force overwrites")
     workers = args.workers or max(1, min(len(cases) - len(kept), available_cores() // args.ranks))
     print(f"bpf: sweep of {len(cases)} cases into {root} ({workers} side by side, {args.ranks} rank(s) each)",
           file=sys.stderr, flush=True)
@@ -135,7 +136,7 @@ def _sweep(args, comm: MPI.Comm) -> int:
     drawn = f", figure {figure}" if figure else " (no figure: no varied value is a number, or no run finished)"
     print(f"bpf: table {root / 'sweep.csv'}{drawn}", file=sys.stderr, flush=True)
     if interrupted:
-        return fail(interrupted + ": finished runs are kept, unfinished ones run again")
+        return fail(interrupted + ": finished runs are kept, unfinished ones continue from their checkpoints")
     stopped = [row["name"] for row in rows if row["status"] != "finished"]
     if stopped:
         return fail(f"{len(stopped)} of {len(rows)} runs did not finish: {', '.join(stopped)} (their rows say why; "
@@ -150,9 +151,7 @@ def _run(args, comm: MPI.Comm) -> int:
     from bpf.core.system import SolverError
 
     def fail(message: str, code: int = 2) -> int:
-        if comm.rank == 0:
-            print(f"bpf: error: {message}", file=sys.stderr, flush=True)
-        return code
+        return _error(message, comm, code)
 
     def stopped(message: str, code: int) -> int:
         """A run that stopped early also says why in DIR/stopped.txt (under mpirun, a signal

@@ -240,3 +240,38 @@ def shear_rate_field(run: Run, step: int, resolution: int = 200):
     first = cells.array[cells.offsets[:-1]].astype(np.int32)
     values = rate.eval(pts, first).reshape(X.shape)
     return X, Y, values
+
+
+def plot_sweep(rows: list[dict], keys: list[str], path: Path) -> Path | None:
+    """The relative viscosity with its two-grid error bar against the first varied key whose values
+    are numbers (one line per combination of the others); None when no varied value is a number or
+    nothing finished."""
+    from bpf.app.sweep import label
+
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    done = [r for r in rows if r["status"] == "finished" and r.get("relative_viscosity") is not None]
+    numeric = [k for k in keys if done and all(number(r[k]) for r in done)]
+    if not numeric:
+        return None
+    x_key = numeric[0]
+    keys = [x_key] + [k for k in keys if k != x_key]
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    groups: dict[tuple, list[dict]] = {}
+    for r in done:
+        groups.setdefault(tuple((k, label(r[k])) for k in keys[1:]), []).append(r)
+    for group, members in groups.items():
+        members.sort(key=lambda r: r[x_key])
+        ax.errorbar([r[x_key] for r in members], [r["relative_viscosity"] for r in members],
+                    yerr=[r.get("relative_viscosity_error") or 0.0 for r in members], marker="o", capsize=3,
+                    label=", ".join(f"{k.split('.')[-1]} = {v}" for k, v in group) or None)
+    ax.set_xlabel(x_key)
+    ax.set_ylabel("relative viscosity ⟨σ_xy⟩/(η γ̇)")
+    ax.set_title("error bars: two-grid discretisation estimate", fontsize=9)
+    if len(groups) > 1:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -3,12 +3,12 @@
     python3 -m bpf sweep CASE.toml --vary fluid.relaxation_time 0.5 1 2 --out DIR
 
 Every combination of the ``--vary`` lists (``--zip``: the lists taken in step) is a case of its
-own, run into ``DIR/<name>`` by ``bpf.app.batch.run_cases`` (``workers`` at a time, one BLAS
-thread each, or ``ranks`` MPI ranks each); ``DIR/sweep.csv`` then holds one row per case: the
-varied values, whether the run finished, and the scalars of its ``summary.json`` (the averages
-with their two-grid and sampling error bars); ``DIR/sweep.png`` draws the relative viscosity
-against the first varied value. A run that stops (an overlap, a solver failure) is reported in
-its row and the others go on.
+own, run into ``DIR/<name>`` by ``bpf.app.batch.run_cases`` (``workers`` at a time, each with
+its share of the cores, or ``ranks`` MPI ranks each); ``DIR/sweep.csv`` then holds one row per
+case: the varied values, whether the run finished, and the scalars of its ``summary.json`` (the
+averages with their two-grid and sampling error bars); ``DIR/sweep.png``
+(``bpf.app.plot.plot_sweep``) draws the relative viscosity against the first numeric varied key.
+A run that stops (an overlap, a solver failure) is reported in its row and the others go on.
 """
 
 from __future__ import annotations
@@ -163,41 +163,3 @@ def _cell(value: Any) -> Any:
     if isinstance(value, list):
         return " ".join(str(v) for v in value)
     return value
-
-
-def plot_sweep(rows: list[dict[str, Any]], keys: list[str], path: Path) -> Path | None:
-    """The relative viscosity with its two-grid error bar against the first varied key whose values
-    are numbers (one line per combination of the others); None when no varied value is a number or
-    nothing finished."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    def number(v: Any) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-    done = [r for r in rows if r["status"] == "finished" and r.get("relative_viscosity") is not None]
-    numeric = [k for k in keys if done and all(number(r[k]) for r in done)]
-    if not numeric:
-        return None
-    x_key = numeric[0]
-    keys = [x_key] + [k for k in keys if k != x_key]
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    groups: dict[tuple, list[dict[str, Any]]] = {}
-    for r in done:
-        groups.setdefault(tuple((k, label(r[k])) for k in keys[1:]), []).append(r)
-    for group, members in groups.items():
-        members.sort(key=lambda r: r[x_key])
-        ax.errorbar([r[x_key] for r in members], [r["relative_viscosity"] for r in members],
-                    yerr=[r.get("relative_viscosity_error") or 0.0 for r in members], marker="o", capsize=3,
-                    label=", ".join(f"{k.split('.')[-1]} = {v}" for k, v in group) or None)
-    ax.set_xlabel(x_key)
-    ax.set_ylabel("relative viscosity ⟨σ_xy⟩/(η γ̇)")
-    ax.set_title("error bars: two-grid discretisation estimate", fontsize=9)
-    if len(groups) > 1:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
