@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import importlib
 import sys
 import time
@@ -200,28 +201,29 @@ def main() -> None:
             step = as_scipy(A)  # its explicit zeros kept: the pattern is the superset's, as bpf's solver sees it
             tail = np.concatenate([np.asarray(fields[k], np.int64) for k in ("gauge", "rigid") if k in fields])
             P = as_scipy(plain)
-            runs = []
-            for label, S, t, ring in (("plain periodic matrix", P, np.zeros(0, np.int64), np.zeros(0, np.int64)),
-                                      ("step matrix", step, tail, np.zeros(0, np.int64))):
-                runs += [(label, "PORD (bpf's)", S, 4, None, 0.0), (label, "AMD", S, 0, None, 0.0)]
-                order, secs = metis_order(S, t, ring)
-                runs.append((label, "METIS ND (PERM_IN)", S, 1, perm_in(order), secs))
-            order, secs = metis_order(step, tail, np.asarray(fields["ring"], np.int64))
-            runs.append(("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1, perm_in(order), secs))
-            order, secs = metis_compressed(step, tail, supervariables(fields, step.shape[0]))
-            runs.append(("step matrix", "METIS ND of nodes, cells, points (PERM_IN)", step, 1, perm_in(order), secs))
-            # the superset's explicit zeros dropped: the step's own nonzeros (what a fresh analysis would see)
+            # own: the superset's explicit zeros dropped, the step's own nonzeros (what a fresh analysis would see)
             own = step.copy()
             own.eliminate_zeros()
-            runs += [("step's nonzeros only", "PORD (bpf's)", own, 4, None, 0.0)]
-            order, secs = metis_order(own, tail, np.zeros(0, np.int64))
-            runs += [("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, perm_in(order), secs),
-                     ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, perm_in(order), secs)]
+            none, ring = np.zeros(0, np.int64), np.asarray(fields["ring"], np.int64)
+            own_order = functools.cache(lambda: metis_order(own, tail, none))  # given to two matrices
+            # (matrix, ordering, the matrix, ICNTL(7), a user ordering's (numbering, seconds) when asked for)
+            runs = []
+            for label, S, t in (("plain periodic matrix", P, none), ("step matrix", step, tail)):
+                runs += [(label, "PORD (bpf's)", S, 4, None), (label, "AMD", S, 0, None),
+                         (label, "METIS ND (PERM_IN)", S, 1, functools.partial(metis_order, S, t, none))]
+            runs += [("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1,
+                      functools.partial(metis_order, step, tail, ring)),
+                     ("step matrix", "METIS ND of nodes, cells, points (PERM_IN)", step, 1,
+                      functools.partial(metis_compressed, step, tail, supervariables(fields, step.shape[0]))),
+                     ("step's nonzeros only", "PORD (bpf's)", own, 4, None),
+                     ("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, own_order),
+                     ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, own_order)]
             if args.compressed_only:
                 wanted = ("PORD (bpf's)", "METIS ND (PERM_IN)", "METIS ND of nodes, cells, points (PERM_IN)")
                 runs = [r for r in runs if r[0] == "step matrix" and r[1] in wanted]
-            for label, how, S, ordering, perm, secs in runs:
-                r = measure(lib, S, ordering, perm)
+            for label, how, S, ordering, user in runs:
+                order, secs = user() if user is not None else (None, 0.0)  # computed only for the runs kept
+                r = measure(lib, S, ordering, None if order is None else perm_in(order))
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label, "ordering": how,
                        "unknowns": S.shape[0], "metis_s": secs, **r}
                 w.writerow({k: row.get(k, "") for k in w.fieldnames})
