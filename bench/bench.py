@@ -7,10 +7,12 @@ to AIJ, MUMPS analysis, factorisation and solve (PETSc log events), and the rest
 very same assembled AIJ matrix with a fresh MUMPS KSP (analysis + factorisation + solve) and
 reports the ratio full step / bare MUMPS. As the limit reference it also factorises, fresh and with the
 same settings, the plain periodic Stokes matrix of the same mesh (bench/plain_periodic.py;
-serial; the median of three fresh factorisations, and their spread) and reports step / plain; the same
-matrix is also factorised with MUMPS's AMD ordering, whose analysis is several times cheaper than
-PORD's and which for this matrix needs about as many flops (64²) or fewer (128²) (bench/factor_structure.py
---orderings), and step / best plain is the step against the faster of the two. It also reports the numeric
+serial; the median of three fresh factorisations, and their spread) through PETSc's MUMPS with its
+own ordering (PORD, as in every run before bpf's ordering became the default on 2026-12-23) and
+reports step / plain; the same matrix is also factorised with MUMPS's AMD ordering, whose analysis
+is several times cheaper than PORD's and which for this matrix needs about as many flops (64²) or
+fewer (128²) (bench/factor_structure.py --orderings), and with bpf's ordering (bpf.core.ordering),
+and step / best plain is the step against the fastest of the three. It also reports the numeric
 factorisation's GFlop/s (MUMPS RINFOG(3)) against a dgemm measured in the same run. With the two-grid error estimate ([accuracy] two_grid,
 the default) a step includes the half-resolution solve, timed separately (coarse_solve_s);
 ``--two-grid both`` runs each configuration without and with it. Peak memory is the maximum
@@ -52,7 +54,8 @@ from bpf.app.simulation import Simulation  # noqa: E402
 from bpf.app.case import ORDERINGS  # noqa: E402
 from bpf.core.problem import Assembled  # noqa: E402
 from plain_periodic import plain_periodic_factorisation  # noqa: E402  (bench/, the script's folder)
-from bpf.core.system import MumpsOptions, MumpsSolver, field_rhs  # noqa: E402
+from bpf.core.mumps import Structure, make_solver  # noqa: E402
+from bpf.core.system import USER_ORDERING, MumpsOptions, field_rhs  # noqa: E402
 
 COMM = MPI.COMM_WORLD
 
@@ -84,11 +87,12 @@ def case(nx: int, parts: list[dict], dt: float = 0.005, size: float = 1.0) -> di
                      "solver": dict(SOLVER)})
 
 
-def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, options: MumpsOptions) -> float:
-    """Seconds for a fresh MUMPS analysis + factorisation and solve of A x = b, with the run's options."""
+def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, options: MumpsOptions, structure: Structure | None) -> float:
+    """Seconds for a fresh MUMPS analysis + factorisation and solve of A x = b, with the run's options
+    (and, for bpf's ordering, the run's supervariables)."""
     comm = A.getComm().tompi4py()
     x = b.duplicate()
-    solver = MumpsSolver(comm, options)
+    solver = make_solver(comm, options, structure)
     solver.set_operator(A)
     comm.barrier()
     t0 = time.perf_counter()
@@ -101,7 +105,7 @@ def bare_mumps(A: PETSc.Mat, b: PETSc.Vec, options: MumpsOptions) -> float:
 
 
 #: the last assembled system of each solve, kept by the hook below (the bench re-solves it fresh)
-KEPT: dict[str, tuple[PETSc.Mat, PETSc.Vec]] = {}
+KEPT: dict[str, tuple[PETSc.Mat, PETSc.Vec, Structure | None]] = {}
 _solve = Assembled.solve
 
 
@@ -110,7 +114,7 @@ def _keeping_solve(self: Assembled, rhs: dict, timings: dict):
     first solve of a step; the coarse mesh's, if any, comes after it)."""
     x, b = field_rhs(self.A, self.is_rows, self.fields, rhs)
     if "fine" not in KEPT:
-        KEPT["fine"] = (self.A.copy(), b.copy())
+        KEPT["fine"] = (self.A.copy(), b.copy(), getattr(self.solver, "structure", None))
     x.destroy()
     b.destroy()
     return _solve(self, rhs, timings)
@@ -163,9 +167,9 @@ def bench(name: str, nx: int, parts: list[dict], size: float, steps: int, reuse:
         tm = dict(problem.last_timings)
         # the two-grid solve, on the steps that ran it (its timings stay from the last one otherwise)
         coarse = sim.coarse.last_timings["total"] if sim.coarse is not None and estimated else 0.0
-        matrix, rhs = KEPT.pop("fine")
+        matrix, rhs, structure = KEPT.pop("fine")
         KEPT.clear()
-        bare = bare_mumps(matrix, rhs, problem.mumps)
+        bare = bare_mumps(matrix, rhs, problem.mumps, structure)
         matrix.destroy()
         rhs.destroy()
         if k:
@@ -267,21 +271,28 @@ def main() -> None:
         schemes = ("paper", "default") if args.scheme == "both" else (args.scheme,)
         # the limit reference: a fresh factorisation of the plain periodic Stokes matrix of this mesh
         plain = {"plain_periodic_s": float("nan"), "plain_periodic_spread_s": float("nan"), "plain_periodic_unknowns": 0,
-                 "plain_periodic_factor_entries": 0, "plain_periodic_amd_s": float("nan")}
+                 "plain_periodic_factor_entries": 0, "plain_periodic_amd_s": float("nan"), "plain_periodic_metis_s": float("nan")}
         if COMM.size == 1:
             frame = Frame(size, size, 1.0, 1.0)
             opts = MumpsOptions(ordering=ORDERINGS[args.ordering], blr_tolerance=args.blr, **EXPERT)
-            # three fresh factorisations, their median: one sample carried the machine's noise
-            runs = [plain_periodic_factorisation(frame, nx, nx, opts) for _ in range(3)]
+            # the reference kept since 2026-12-13: PETSc's MUMPS with the run's settings, its own ordering
+            # (PORD for auto and bpf's ordering, as every CSV row before 2026-12-23), three fresh
+            # factorisations and their median: one sample carried the machine's noise
+            pord = replace(opts, ordering=4 if opts.ordering in (None, USER_ORDERING) else opts.ordering)
+            runs = [plain_periodic_factorisation(frame, nx, nx, pord) for _ in range(3)]
             seconds = [r["plain_periodic_s"] for r in runs]
             plain.update(runs[0], plain_periodic_s=float(np.median(seconds)),
                          plain_periodic_spread_s=float(np.ptp(seconds)))
             plain.pop("plain_periodic_residual")
-            # the same with AMD (ICNTL(7) = 0): for the plain matrix the faster fresh factorisation
-            amd = replace(opts, ordering=0)
-            plain["plain_periodic_amd_s"] = float(np.median([plain_periodic_factorisation(frame, nx, nx, amd)["plain_periodic_s"]
-                                                             for _ in range(3)]))
-        best_plain = min(plain["plain_periodic_s"], plain["plain_periodic_amd_s"])
+
+            def median(o: MumpsOptions) -> float:
+                return float(np.median([plain_periodic_factorisation(frame, nx, nx, o)["plain_periodic_s"] for _ in range(3)]))
+
+            # the same with AMD (ICNTL(7) = 0), for the plain matrix the faster of MUMPS's orderings,
+            # and with bpf's (METIS of nodes and cells, MUMPS called directly; since 2026-12-23)
+            plain["plain_periodic_amd_s"] = median(replace(opts, ordering=0))
+            plain["plain_periodic_metis_s"] = median(replace(opts, ordering=USER_ORDERING))
+        best_plain = min(plain["plain_periodic_s"], plain["plain_periodic_amd_s"], plain["plain_periodic_metis_s"])
         for scheme, reuse, two_grid in [(s, r, g) for s in schemes for g in choices[args.two_grid] for r in choices[args.reuse]]:
             results.append(bench(name, nx, parts, size, args.steps, reuse, two_grid, scheme))
             results[-1].update(scheme=scheme, ordering=args.ordering, blr_tolerance=args.blr, lookahead=args.lookahead, blas=blas, dgemm_gflops=gflops,
@@ -298,7 +309,7 @@ def main() -> None:
                       f"convert={r['convert_s']:.3f} analysis={r['analysis_s']:.3f} factor={r['factorisation_s']:.3f} "
                       f"solve={r['solve_s']:.3f} coarse={r['coarse_solve_s']:.3f} python={r['python_overhead_s']:.3f} bare={r['bare_mumps_s']:.3f} "
                       f"ratio={r['step_over_bare']:.3f} plain={r['plain_periodic_s']:.3f}(±{r['plain_periodic_spread_s'] / 2:.3f}) step/plain={r['step_over_plain']:.2f} "
-                      f"plain_amd={r['plain_periodic_amd_s']:.3f} step/best_plain={r['step_over_best_plain']:.2f} "
+                      f"plain_amd={r['plain_periodic_amd_s']:.3f} plain_metis={r['plain_periodic_metis_s']:.3f} step/best_plain={r['step_over_best_plain']:.2f} "
                       f"cli={r['cli_step_s']:.3f}s cli/step={r['cli_over_bench']:.3f} cli/plain={r['cli_over_plain']:.2f} "
                       f"reanalysed={r['reanalysed_fraction']:.2f} "
                       f"factor_entries={r['factor_entries']} factor={r['factor_gflops']:.1f}GFlop/s (dgemm {gflops:.0f}) "

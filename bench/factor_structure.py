@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import ctypes
 import sys
 import time
 from pathlib import Path
@@ -53,6 +52,7 @@ from bench import COMM, case, configurations  # noqa: E402
 from plain_periodic import plain_periodic_matrix, serial_aij  # noqa: E402
 
 from bpf.app.simulation import Simulation  # noqa: E402
+from bpf.core.ordering import node_nd, pattern_graph  # noqa: E402  (bpf's METIS helpers)
 from bpf.core.system import MumpsOptions, MumpsSolver, SolverError  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_factor_structure.csv"
@@ -189,35 +189,6 @@ def renumbered(A: PETSc.Mat, numbering: str) -> PETSc.Mat:
     return A if numbering == "natural" else A.permute(rows, rows)
 
 
-def node_nd(G: sp.csr_matrix, vwgt: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """METIS_NodeND (libmetis5, 32-bit indices, default options) of the graph with adjacency G
-    (symmetric, no diagonal) and optional vertex weights: METIS's perm (new position i holds
-    vertex perm[i]) and its seconds."""
-    xadj, adjncy = G.indptr.astype(np.int32), G.indices.astype(np.int32)
-    nv = np.array([G.shape[0]], dtype=np.int32)
-    perm, iperm = np.zeros(G.shape[0], np.int32), np.zeros(G.shape[0], np.int32)
-    weights = None if vwgt is None else np.ascontiguousarray(vwgt, dtype=np.int32)
-    ptr = [None if a is None else a.ctypes.data_as(ctypes.c_void_p) for a in (nv, xadj, adjncy, weights, perm, iperm)]
-    t0 = time.perf_counter()
-    status = ctypes.CDLL("libmetis.so.5").METIS_NodeND(ptr[0], ptr[1], ptr[2], ptr[3], None, ptr[4], ptr[5])
-    seconds = time.perf_counter() - t0
-    if status != 1:  # METIS_OK
-        raise RuntimeError(f"METIS_NodeND returned {status}")
-    return perm, seconds
-
-
-def pattern_graph(S: sp.csr_matrix) -> sp.csr_matrix:
-    """The adjacency of S + Sᵀ over every stored entry (explicit zeros too: until 2026-12-23
-    |S| + |Sᵀ| was taken, and the sum dropped them, so METIS never saw the superset's entries)."""
-    G = S.tocsr(copy=True)
-    G.data = np.ones_like(G.data)
-    G = (G + G.T).tocsr()
-    G.setdiag(0.0)
-    G.eliminate_zeros()
-    G.sort_indices()
-    return G
-
-
 def metis_order(S: sp.csr_matrix, tail: np.ndarray, ring: np.ndarray) -> tuple[np.ndarray, float]:
     """A numbering of S's rows (new position i holds old row order[i]) by METIS_NodeND of its
     pattern without the ``tail`` rows (dense: a gauge row, a particle's rigid-body row; numbered
@@ -225,7 +196,9 @@ def metis_order(S: sp.csr_matrix, tail: np.ndarray, ring: np.ndarray) -> tuple[n
     neighbours (its element's velocity dofs); and METIS's seconds."""
     n = S.shape[0]
     head = np.setdiff1d(np.arange(n), np.concatenate([tail, ring]))
-    perm, seconds = node_nd(pattern_graph(S[head][:, head]))
+    t0 = time.perf_counter()
+    perm = node_nd(pattern_graph(S[head][:, head]))
+    seconds = time.perf_counter() - t0
     order = head[perm]
     if len(ring):
         position = np.full(n, -1)

@@ -2,8 +2,8 @@
 from the mesh's structure if it beats PORD").
 
 PETSc's Cholesky path does not pass an ordering to MUMPS (its LU path does: factor_structure.py
---orderings measured METIS there), so this script calls MUMPS itself: ``dmumps_c`` through cffi
-(compiled once against Debian's dmumps_c.h, the struct's layout taken from the header), one
+--orderings measured METIS there), so this script calls MUMPS itself: ``dmumps_c`` through bpf's
+cffi module (bpf.core.mumps: compiled once against Debian's dmumps_c.h), one
 process, the assembled matrix's upper triangle, SYM = 2 with bpf's settings (ICNTL(12) = 1,
 ICNTL(14) = 50, ICNTL(24) = 1). For a bench configuration's first step matrix (superset pattern,
 as factor_structure.py) and the plain periodic matrix of its mesh it times, in the same process:
@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import csv
 import functools
-import importlib
 import sys
 import time
 from pathlib import Path
@@ -38,39 +37,13 @@ import numpy as np
 import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from factor_structure import COMM, as_scipy, first_step, metis_order, node_nd, pattern_graph  # noqa: E402
+from factor_structure import COMM, as_scipy, first_step, metis_order  # noqa: E402
+
+from bpf.core import ordering as bpf_ordering  # noqa: E402
+from bpf.core.mumps import dmumps  # noqa: E402
+from bpf.core.problem import SUPERVARIABLES  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_ldlt_user_ordering.csv"
-BUILD = Path(__file__).resolve().parent.parent / ".scratch" / "dmumps_cffi"
-
-CDEF = """
-typedef struct {
-    int sym, par, job; int comm_fortran; int icntl[60]; double cntl[15];
-    int n; int64_t nnz; int *irn; int *jcn; double *a; int *perm_in;
-    double *rhs; int nrhs, lrhs; int info[80], infog[80]; double rinfo[40], rinfog[40];
-    ...;
-} DMUMPS_STRUC_C;
-void dmumps_c(DMUMPS_STRUC_C *id);
-"""
-
-
-def dmumps():
-    """The compiled cffi module of dmumps_c (built into .scratch/ on first use)."""
-    sys.path.insert(0, str(BUILD))
-    try:
-        import _bpf_dmumps
-    except ImportError:
-        import cffi
-
-        ffi = cffi.FFI()
-        ffi.cdef(CDEF)
-        ffi.set_source("_bpf_dmumps", '#include "dmumps_c.h"', libraries=["dmumps"])
-        BUILD.mkdir(parents=True, exist_ok=True)
-        ffi.compile(tmpdir=str(BUILD), verbose=False)
-        importlib.invalidate_caches()
-        import _bpf_dmumps
-    return _bpf_dmumps
-
 
 class Mumps:
     """One MUMPS LDLᵀ instance on one process (ICNTL(i) 1-based as in the manual)."""
@@ -128,38 +101,20 @@ class Mumps:
 
 
 def perm_in(order: np.ndarray) -> np.ndarray:
-    """MUMPS's PERM_IN (0-based here: the pivot position of each variable) of a numbering."""
-    p = np.empty(len(order), np.int64)
-    p[order] = np.arange(len(order))
-    return p
+    """MUMPS's PERM_IN, 0-based here (Mumps.set_ordering adds 1): bpf.core.ordering.perm_in less one."""
+    return bpf_ordering.perm_in(order).astype(np.int64) - 1
 
 
 def supervariables(fields: dict[str, np.ndarray], n: int) -> np.ndarray:
-    """A supervariable per variable: both velocity components of a node, the three pressure dofs
-    of a cell, both components of a ring point or a frame-constraint row pair; the rest alone."""
-    group = np.arange(n)
-    for name, size in (("u", 2), ("p", 3), ("ring", 2), ("sliding", 2), ("periodic", 2)):
-        rows = np.sort(np.asarray(fields.get(name, []), np.int64))
-        if len(rows) % size == 0 and len(rows):
-            group[rows] = rows[::size].repeat(size)
-    return np.unique(group, return_inverse=True)[1]
+    """bpf's supervariables (bpf.core.problem.SUPERVARIABLES) of the step matrix's fields."""
+    return bpf_ordering.supervariables(n, [(fields[name], size) for name, size in SUPERVARIABLES if name in fields])
 
 
 def metis_compressed(S: sp.csr_matrix, tail: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, float]:
-    """A numbering by METIS_NodeND of the quotient graph of ``group``'s supervariables (weighted
-    by their sizes; the ``tail`` rows left out and numbered last), each supervariable's members
-    consecutive; the seconds include building the quotient graph."""
-    n = S.shape[0]
+    """bpf's ordering (bpf.core.ordering.compressed_order) and its seconds (the quotient graph included)."""
     t0 = time.perf_counter()
-    head = np.setdiff1d(np.arange(n), tail)
-    g = np.unique(group[head], return_inverse=True)[1]
-    P = sp.csr_matrix((np.ones(len(head)), (np.arange(len(head)), g)), shape=(len(head), g.max() + 1))
-    Q = pattern_graph((P.T @ pattern_graph(S[head][:, head]) @ P).tocsr())
-    perm, _ = node_nd(Q, np.bincount(g))
-    iperm = np.empty_like(perm)
-    iperm[perm] = np.arange(len(perm))
-    rank = iperm[g].astype(float) + np.arange(len(head)) / len(head)  # members in their natural order
-    return np.concatenate([head[np.argsort(rank, kind="stable")], tail]), time.perf_counter() - t0
+    order = bpf_ordering.compressed_order(S, group, tail)
+    return order, time.perf_counter() - t0
 
 
 def measure(lib, S: sp.csr_matrix, ordering: int, perm_in: np.ndarray | None = None) -> dict:
@@ -189,7 +144,7 @@ def main() -> None:
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("ldlt_user_ordering.py is serial")
-    lib = dmumps()
+    lib = dmumps(COMM)  # bpf's cffi module of dmumps_c (bpf.core.mumps)
     new = not CSV.exists()
     with CSV.open("a", newline="") as fh:
         w = csv.DictWriter(fh, ["date", "case", "matrix", "ordering", "unknowns", "metis_s", "analysis_s", "numeric_s",

@@ -17,7 +17,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from bpf.core.frame import Frame
-from bpf.core.system import MumpsOptions, MumpsSolver
+from bpf.core.mumps import Structure, make_solver
+from bpf.core.system import MumpsOptions
 from bpf.verification.reference import petsc_to_scipy
 
 
@@ -55,6 +56,17 @@ def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix
     return K, K.shape[0]
 
 
+def plain_structure(K: sp.csr_matrix, frame: Frame, nx: int, ny: int) -> Structure:
+    """bpf's supervariables of the plain matrix (bpf.core.ordering): a node's two velocity
+    components (the gauge node's removed: pairs from 0), a cell's pressure dofs (the first
+    pressure dof removed: cell k holds dofs 3k - 1 .. 3k + 1 of the kept ones)."""
+    n_p = 3 * nx * ny - 1
+    n_u = K.shape[0] - n_p
+    cell = (np.arange(n_p) + 1) // 3
+    group = np.concatenate([np.arange(n_u) // 2, n_u + cell])
+    return Structure(np.unique(group, return_inverse=True)[1], np.zeros(0, np.int64))
+
+
 def serial_aij(K: sp.csr_matrix) -> PETSc.Mat:
     """The scipy matrix K as an assembled PETSc AIJ matrix on one process."""
     K = K.tocsr()
@@ -72,7 +84,7 @@ def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsO
     A = serial_aij(K)
     b, x = A.createVecLeft(), A.createVecRight()
     b.array[:] = 1.0
-    solver = MumpsSolver(MPI.COMM_SELF, options)
+    solver = make_solver(MPI.COMM_SELF, options, plain_structure(K, frame, nx, ny))
     solver.set_operator(A)
     t0 = time.perf_counter()
     timings: dict[str, float] = {}

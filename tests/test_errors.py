@@ -26,7 +26,7 @@ BASE = {"frame": {"length": 1.0, "height": 1.0, "shear_rate": 1.0, "viscosity": 
     ({"frame": {"height": -1.0}}, "frame.height must be positive, got -1.0"),
     ({"time": {"dt": 0.0}}, "time.dt must be positive, got 0.0"),
     ({"mesh": {"nx": 12.5}}, "mesh.nx must be an integer, got 12.5"),
-    ({"solver": {"ordering": "metiss"}}, "solver.ordering must be one of auto, amd, amf, scotch, pord, metis, qamd, got 'metiss' (did you mean 'metis'?)"),
+    ({"solver": {"ordering": "metiss"}}, "solver.ordering must be one of auto, amd, amf, scotch, pord, metis, qamd, metis-nodes, got 'metiss' (did you mean 'metis'?)"),
     ({"colocation": {}}, "unknown section [colocation] (did you mean 'collocation'?)"),
     ({"particle": [{"center": [0.5], "semi_axes": [0.1, 0.1]}]}, "particle[0].center must be a list of two numbers"),
     ({"particle": [{"center": [0.5, 0.5], "semi_axes": [0.1, 0.2]}]}, "must be [major, minor] with major >= minor"),
@@ -151,12 +151,18 @@ def test_an_ordering_mumps_lacks_is_named_with_the_one_it_used(recwarn):
     assert not any("'amd' is not available" in m for m in messages)
 
 
-def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
+@pytest.mark.parametrize("ordering", ["pord", "metis-nodes"])
+def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch, ordering):
     """INFOG(1) = -9 (workspace too small, e.g. delayed pivots of a nearly locked ring) is retried
-    from a fresh analysis with 4× ICNTL(14); the solve then gives the same answer."""
+    from a fresh analysis with 4× ICNTL(14); the solve then gives the same answer. Through PETSc's
+    MUMPS and through MUMPS called directly (bpf's ordering)."""
+    import bpf.core.mumps
+
     frame = Frame(1.0, 1.0, 1.0, 1.0)
+    mumps = bpf.core.system.MumpsOptions(ordering=ORDERINGS[ordering])
     expected = FrameProblem(COMM, frame, 4, 4).solve(0.3).stress.sigma_xy
-    real = bpf.core.system.MumpsSolver._solve_once
+    cls = bpf.core.mumps.DirectMumps if ordering == "metis-nodes" else bpf.core.system.MumpsSolver
+    real = cls._solve_once
     relaxations = []
 
     def short_of_memory(self, *args, **kw):
@@ -165,8 +171,8 @@ def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
             raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234", info=-9)
         return real(self, *args, **kw)
 
-    monkeypatch.setattr(bpf.core.system.MumpsSolver, "_solve_once", short_of_memory)
-    sol = FrameProblem(COMM, frame, 4, 4).solve(0.3)
+    monkeypatch.setattr(cls, "_solve_once", short_of_memory)
+    sol = FrameProblem(COMM, frame, 4, 4, mumps=mumps).solve(0.3)
     assert relaxations == [50, 200]
     assert sol.stress.sigma_xy == pytest.approx(expected, rel=1e-12)
     relaxations.clear()
@@ -175,7 +181,7 @@ def test_mumps_workspace_error_is_retried_with_more_memory(monkeypatch):
         relaxations.append(self.options.memory_relaxation)
         raise SolverError("MUMPS error INFOG(1) = -9, INFOG(2) = 1234", info=-9)
 
-    monkeypatch.setattr(bpf.core.system.MumpsSolver, "_solve_once", always_short)
+    monkeypatch.setattr(cls, "_solve_once", always_short)
     with pytest.raises(SolverError, match=r"INFOG\(1\) = -9"):
-        FrameProblem(COMM, frame, 4, 4).solve(0.3)
+        FrameProblem(COMM, frame, 4, 4, mumps=mumps).solve(0.3)
     assert relaxations == [50, 200, 800]

@@ -57,7 +57,9 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, str]]] = {
     "solver": {
         "symmetric": (bool, True, "MUMPS LDLᵀ (true: half LU's factor entries and memory, faster steps on one "
                                   "and two ranks) or LU (false)"),
-        "ordering": (str, "auto", "MUMPS ordering: auto, amd, amf, scotch, pord, metis, qamd (a run warns if MUMPS lacks it)"),
+        "ordering": (str, "auto", "metis-nodes: bpf's METIS ordering of nodes, cells and ring points (MUMPS called "
+                                   "directly); MUMPS's amd, amf, scotch, pord, metis, qamd (a run warns if MUMPS lacks "
+                                   "it); auto: metis-nodes where it can run, else pord, with a warning"),
         "blr_tolerance": (float, 0.0, "MUMPS block low-rank compression tolerance (0: exact factorisation)"),
         "reuse_pattern": (bool, True, "keep one superset sparsity pattern so most steps skip the MUMPS analysis"),
         "lookahead": (int, 10, "steps ahead the superset pattern covers (predicted shift and particle motion)"),
@@ -119,7 +121,7 @@ PARTICLE_SCHEMA: dict[str, tuple[type | tuple[type, ...], Any, str]] = {
     "semi_axes": (list, REQUIRED, "[major, minor] semi-axes (equal for a disk)"),
     "theta": (float, 0.0, "orientation Θ, radians, clockwise from +y (paper convention)"),
 }
-ORDERINGS = {"auto": None, "amd": 0, "amf": 2, "scotch": 3, "pord": 4, "metis": 5, "qamd": 6}
+ORDERINGS = {"auto": None, "amd": 0, "amf": 2, "scotch": 3, "pord": 4, "metis": 5, "qamd": 6, "metis-nodes": 1}
 
 
 def _suggest(key: str, options) -> str:

@@ -40,6 +40,8 @@ from bpf.constraints.rigid import RigidRings, RingBlocks
 from bpf.core.stress import BulkStress, bulk_stress
 from bpf.core.pattern import RowWriter, Transposed, embed, union_pattern
 from bpf.core.system import Field, MumpsOptions, MumpsSolver, NestSystem, SolverError, field_rhs, field_solution
+from bpf.core.mumps import Structure, make_solver
+from bpf.core.ordering import supervariables
 
 
 @dataclass
@@ -381,6 +383,20 @@ class FrameProblem:
         return self.comm.allreduce(value, op=MPI.SUM)
 
 
+#: bpf's ordering (bpf.core.ordering): the fields whose sorted rows form supervariables of this size
+#: (a node's velocity components, a cell's three pressure dofs, a ring point's or a frame
+#: constraint's pair of rows), and the dense rows numbered last
+SUPERVARIABLES = (("u", 2), ("p", 3), ("ring", 2), ("sliding", 2), ("periodic", 2))
+DENSE_FIELDS = ("gauge", "rigid")
+
+
+def structure(index: dict[str, np.ndarray], n: int) -> Structure:
+    """The supervariables and dense rows of the AIJ whose field → row maps are ``index``."""
+    blocks = [(index[name], size) for name, size in SUPERVARIABLES if name in index]
+    tail = np.concatenate([index[name] for name in DENSE_FIELDS if name in index] + [np.zeros(0, np.int64)])
+    return Structure(supervariables(n, blocks), tail.astype(np.int64))
+
+
 class Assembled:
     """The assembled AIJ of one sparsity structure with its MUMPS solver, kept across steps.
 
@@ -432,7 +448,7 @@ class Assembled:
             writers[(r, c)] = (RowWriter.build(P, start[r], start[r] + layout[r][0], index[r], index[c]),
                                RowWriter.build(T.pattern, start[c], start[c] + layout[c][0], index[c], index[r]),
                                T.perm)
-        solver = MumpsSolver(comm, problem.mumps)
+        solver = make_solver(comm, problem.mumps, structure(index, A.getSize()[0]))
         solver.set_operator(A)
         out = cls(A, solver, fields, is_rows, patterns, writers)
         if problem.forms.iterate is not None:  # the velocity block is re-written per fluid iterate:

@@ -70,7 +70,7 @@ class NestSystem:
 class MumpsOptions:
     """MUMPS settings: null-pivot detection is on so a singular system is an error, not NaNs."""
 
-    ordering: int | None = None  # ICNTL(7); None lets MUMPS choose
+    ordering: int | None = None  # ICNTL(7); None lets MUMPS choose; USER_ORDERING: bpf's own (bpf.core.mumps)
     memory_relaxation: int = 50  # ICNTL(14), percent
     symmetric: bool = True  # LDLᵀ (half LU's factor; needs the explicit zero diagonals bpf.core.problem stores)
     blr_tolerance: float = 0.0  # > 0: block low-rank factorisation (ICNTL(35), CNTL(7))
@@ -84,6 +84,8 @@ def _event_time(name: str) -> float:
 
 #: MUMPS ICNTL(7) / INFOG(7) codes
 ORDERING_NAMES = {0: "amd", 1: "user", 2: "amf", 3: "scotch", 4: "pord", 5: "metis", 6: "qamd"}
+#: ICNTL(7) = 1: the ordering is given (PERM_IN); bpf gives its own (bpf.core.ordering, bpf.core.mumps)
+USER_ORDERING = 1
 _WARNED_ORDERINGS: set[int] = set()
 
 _EVENTS = ("MatLUFactorSym", "MatLUFactorNum", "MatCholFctrSym", "MatCholFctrNum", "MatSolve")

@@ -1,0 +1,101 @@
+"""bpf's ordering against PORD, step by step in one process (issue 14).
+
+This machine's speed moves by 2–3× within minutes (dgemm 24–36 GFlop/s in one hour), so two runs
+one after the other do not compare two orderings. This script builds two Simulations of one bench
+configuration that differ only in ``[solver] ordering`` and steps them in turn (which goes first
+alternates), so both see the same machine. Per ordering it reports the mean step, numeric
+factorisation and analysis, the factor's entries, and the ratio of the two mean steps; each step's
+⟨σ_xy⟩ must agree between the two to 1e-9 (the ordering changes round-off, not the solution).
+Appends to bench/results_ordering_ab.csv.
+
+Run:  docker/run python3 bench/ordering_ab.py [--only ten64 ten128] [--steps 20] [--orderings pord metis-nodes]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from petsc4py import PETSc
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench  # noqa: E402
+from bench import COMM, case, configurations  # noqa: E402
+
+from bpf.app.blas import describe, dgemm_gflops, loaded_blas  # noqa: E402
+from bpf.app.simulation import Simulation  # noqa: E402
+
+bench.Assembled.solve = bench._solve  # without the bench's hook that copies each system for its bare re-solve
+
+CSV = Path(__file__).resolve().parent / "results_ordering_ab.csv"
+
+
+def step(sim: Simulation, k: int) -> tuple[float, float, dict]:
+    """One step as a run takes it: its seconds, ⟨σ_xy⟩ and the solver's timings."""
+    c = sim.case
+    t = k * sim.dt
+    COMM.barrier()
+    t0 = time.perf_counter()
+    sim.check_overlap(t)
+    sol = sim.solve(t, estimate=k % c["accuracy"]["estimate_every"] == 0)
+    sim.particles.state.advance(sol.rigid[:, :2], sol.rigid[:, 2], sim.dt)
+    sim.particles.state.wrap(sim.frame, sim.frame.shift(t + sim.dt))
+    COMM.barrier()
+    return time.perf_counter() - t0, sol.stress.sigma_xy, dict(sim.problem.last_timings)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="*", default=["ten64", "ten128"])
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--orderings", nargs=2, default=["pord", "metis-nodes"])
+    args = ap.parse_args()
+    PETSc.Log.begin()  # the PETSc events MumpsSolver's timings read
+    blas, gflops = describe(loaded_blas()), dgemm_gflops()
+    new = not CSV.exists()
+    with CSV.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, ["date", "case", "ranks", "ordering", "steps", "step_s", "factorisation_s", "analysis_s",
+                                "factor_entries", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"])
+        if new and COMM.rank == 0:
+            w.writeheader()
+        for name in args.only:
+            nx, parts, size = configurations()[name]()
+            sims = []
+            for ordering in args.orderings:
+                c = case(nx, parts, size=size)
+                c["solver"]["ordering"] = ordering
+                sims.append(Simulation(c, COMM))
+            for s in sims:  # warm-up (JIT, first analysis), not timed
+                step(s, 0)
+            times, sigma, tm = ([[] for _ in sims] for _ in range(3))
+            for k in range(1, args.steps + 1):
+                for i in (range(len(sims)) if k % 2 else reversed(range(len(sims)))):
+                    seconds, s_xy, timings = step(sims[i], k)
+                    times[i].append(seconds)
+                    sigma[i].append(s_xy)
+                    tm[i].append(timings)
+            diff = float(np.max(np.abs(np.array(sigma[1]) - np.array(sigma[0])) / np.abs(np.array(sigma[0]))))
+            means = [float(np.mean(t)) for t in times]
+            for i, ordering in enumerate(args.orderings):
+                row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ranks": COMM.size, "ordering": ordering,
+                       "steps": args.steps, "step_s": means[i],
+                       "factorisation_s": float(np.mean([t["factorisation"] for t in tm[i]])),
+                       "analysis_s": float(np.mean([t["analysis"] for t in tm[i]])),
+                       "factor_entries": int(tm[i][-1]["factor_entries"]), "ratio_to_first": means[i] / means[0],
+                       "max_sigma_xy_difference": diff, "dgemm_gflops": gflops}
+                if COMM.rank == 0:
+                    w.writerow(row)
+                    fh.flush()
+                    print(f"{name:>7} ranks={COMM.size} {ordering:>12}: step={row['step_s']:.3f}s "
+                          f"factor={row['factorisation_s']:.3f}s analysis={row['analysis_s']:.3f}s "
+                          f"entries={row['factor_entries'] / 1e6:.2f}M ratio={row['ratio_to_first']:.3f} "
+                          f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f}, {blas})", flush=True)
+            assert diff < 1e-9, f"the orderings' ⟨σ_xy⟩ differ by {diff:.2e}"
+
+
+if __name__ == "__main__":
+    main()
