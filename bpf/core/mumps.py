@@ -19,7 +19,6 @@ import hashlib
 import importlib.machinery
 import importlib.util
 import os
-import shutil
 import tempfile
 import time
 import warnings
@@ -68,7 +67,6 @@ def _compile(name: str, target: Path) -> None:
     with tempfile.TemporaryDirectory(dir=target) as tmp:  # then one rename: runs side by side never see half a file
         built = Path(ffi.compile(tmpdir=tmp, verbose=False))
         os.replace(built, target / built.name)
-    shutil.rmtree(target / "__pycache__", ignore_errors=True)
 
 
 def _load(name: str, target: Path):
@@ -80,30 +78,38 @@ def _load(name: str, target: Path):
     raise ImportError(name)
 
 
+def _ensure(name: str, target: Path) -> str | None:
+    """Load the module from ``target``, compiling it there first if needed: None, or why it failed."""
+    try:
+        try:
+            _load(name, target)
+        except ImportError:
+            if not HEADER.exists():
+                raise RuntimeError(f"{HEADER} is missing")
+            _compile(name, target)
+            _load(name, target)
+    except Exception as err:  # noqa: BLE001  (reported on every rank by dmumps)
+        return f"{type(err).__name__}: {err}"
+    return None
+
+
 _LIB = None
 
 
 def dmumps(comm: MPI.Comm):
-    """The cffi module of ``dmumps_c`` (collective: rank 0 compiles it if needed, then every rank loads it)."""
+    """The cffi module of ``dmumps_c``. Collective: rank 0 compiles it if needed, then every rank
+    loads it; a rank that does not see rank 0's cache folder (another node's disk) compiles its own."""
     global _LIB
     if _LIB is not None:
         return _LIB
     name, target = _module_name(), _cache_dir()
-    error = None
-    if comm.rank == 0:
-        try:
-            try:
-                _load(name, target)
-            except ImportError:
-                if not HEADER.exists():
-                    raise RuntimeError(f"{HEADER} is missing")
-                _compile(name, target)
-        except Exception as err:  # noqa: BLE001  (reported on every rank below)
-            error = f"{type(err).__name__}: {err}"
-    error = comm.bcast(error, root=0)
-    if error is not None:
+    error = comm.bcast(_ensure(name, target) if comm.rank == 0 else None, root=0)
+    if error is None and comm.rank > 0:
+        error = _ensure(name, target)
+    errors = [e for e in comm.allgather(error) if e is not None]
+    if errors:
         raise SolverError(f"the 'metis-nodes' ordering calls MUMPS directly and needs {NEEDS}; "
-                          f"building its interface failed: {error}")
+                          f"building its interface failed: {errors[0]}")
     _LIB = _load(name, target)
     return _LIB
 

@@ -70,7 +70,7 @@ class NestSystem:
 class MumpsOptions:
     """MUMPS settings: null-pivot detection is on so a singular system is an error, not NaNs."""
 
-    ordering: int | None = None  # ICNTL(7); None lets MUMPS choose; USER_ORDERING: bpf's own (bpf.core.mumps)
+    ordering: int | None = None  # ICNTL(7); USER_ORDERING: bpf's own; None: "auto" (bpf.core.mumps.make_solver)
     memory_relaxation: int = 50  # ICNTL(14), percent
     symmetric: bool = True  # LDLᵀ (half LU's factor; needs the explicit zero diagonals bpf.core.problem stores)
     blr_tolerance: float = 0.0  # > 0: block low-rank factorisation (ICNTL(35), CNTL(7))
