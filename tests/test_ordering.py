@@ -207,3 +207,17 @@ def test_auto_is_bpfs_ordering_where_it_can_run_and_pord_with_a_warning_elsewher
         monkeypatch.setattr(mumps, "_LIB", None)
         monkeypatch.setattr(mumps, "HEADER", mumps.Path("/nonexistent/dmumps_c.h"))
         mumps.make_solver(MPI.COMM_SELF, MumpsOptions(ordering=USER_ORDERING)).set_operator(None)
+
+
+def test_block_low_rank_through_the_direct_call_keeps_the_solution():
+    """[solver] blr_tolerance reaches MUMPS through the direct call too (ICNTL(35), CNTL(7)): at a
+    tolerance of 1e-12 the sliding two-particle step is the exact factorisation's to 1e-9."""
+    c = sheared_case(True)
+    c["solver"]["ordering"] = "metis-nodes"
+    exact = Simulation(c, COMM).solve(0.3)
+    c["solver"]["blr_tolerance"] = 1e-12
+    sim = Simulation(c, COMM)
+    blr = sim.solve(0.3)
+    assert sim.problem._kept.solver.id.icntl[34] == 1
+    assert blr.stress.sigma_xy == pytest.approx(exact.stress.sigma_xy, rel=1e-9)
+    np.testing.assert_allclose(blr.rigid, exact.rigid, rtol=1e-9, atol=1e-12)

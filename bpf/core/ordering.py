@@ -3,8 +3,8 @@
 MUMPS in Debian 13 has no METIS; its PORD needs 10.24 GFlop for the ten-ellipse step matrix at
 128² (issue 14). METIS_NodeND (Debian's libmetis5) of the quotient graph in which each velocity
 node, each cell's pressure dofs and each ring point's pair of rows is one vertex, weighted by its
-size, needs 8.00 G and is cheaper to compute than PORD's analysis
-(bench/ldlt_user_ordering.py). The dense rows (gauges, rigid-body unknowns) stay out of the graph
+size, needs 8.00 G, and the analysis with it costs no more than PORD's (bench/ldlt_user_ordering.py,
+bench/ordering_ab.py). The dense rows (gauges, rigid-body unknowns) stay out of the graph
 and are numbered last. The ordering only decides the factor's fill and speed: any permutation
 gives the same solution to round-off.
 """
