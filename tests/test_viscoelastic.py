@@ -80,8 +80,10 @@ def test_oldroyd_b_startup_is_exact_in_space_and_second_order_in_time(shared, fr
         scale = fluid.eta_p * abs(gdot)
         errors.append([np.max(np.abs(bulk["sigma_xy"] - sxy)) / scale,
                        np.max(np.abs(bulk["n1"] - n1)) / (scale * fluid.lam * abs(gdot))])
-        assert np.max(np.abs(bulk["sigma_xy"] - fluid.eta_s * gdot - bulk["sigma_xy_polymer"])) < 1e-11 * scale
-        assert np.max(np.abs(bulk["n1"] - bulk["n1_polymer"])) < 1e-11 * scale
+        # round-off of the multipliers' boundary integrals: 1e-13 to 7e-12 of the scale depending on
+        # the pivot sequence (DEVSS-G on two ranks with bpf's ordering: 7.2e-12; with PORD < 4.2e-12)
+        assert np.max(np.abs(bulk["sigma_xy"] - fluid.eta_s * gdot - bulk["sigma_xy_polymer"])) < 1e-10 * scale
+        assert np.max(np.abs(bulk["n1"] - bulk["n1_polymer"])) < 1e-10 * scale
         assert np.max(np.abs(bulk["energy_residual"])) < 1e-10
         if not solver.get("log_conformation"):  # c uniform with c_yy = 1 exactly: its smallest eigenvalue
             # from the polymer columns, c = I + (λ/η_p)⟨τ_p⟩
