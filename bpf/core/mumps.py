@@ -152,7 +152,7 @@ class DirectMumps(MumpsSolver):
             self.id.icntl[i - 1] = v
         for i, v in o.cntl:
             self.id.cntl[int(i) - 1] = float(v)
-        self.A, self.analysed, self.ksp = A, False, None
+        self.A, self.analysed = A, False
         r0, r1 = A.getOwnershipRange()
         self.counts = np.array(self.comm.allgather(r1 - r0))
         self.n = A.getSize()[0]
@@ -167,10 +167,9 @@ class DirectMumps(MumpsSolver):
             raise SolverError(f"MUMPS error INFOG(1) = {info1}, INFOG(2) = {info2} (JOB = {job})", info=info1)
         return seconds
 
-    def _triples(self) -> None:
-        """The owned rows' entries MUMPS gets (the upper triangle for LDLᵀ), 1-based, and the mask
-        that picks their values from the AIJ's CSR at a refactorisation."""
-        indptr, cols, _ = self.A.getValuesCSR()
+    def _triples(self, indptr: np.ndarray, cols: np.ndarray) -> None:
+        """The owned rows' entries MUMPS gets (the upper triangle for LDLᵀ), 1-based, from the AIJ's
+        local CSR, and the mask that picks their values from it at each factorisation."""
         r0 = self.A.getOwnershipRange()[0]
         rows = r0 + np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
         self.mask = cols >= rows if self.symmetric else np.ones(len(cols), bool)
@@ -198,12 +197,13 @@ class DirectMumps(MumpsSolver):
     def _solve_once(self, b: PETSc.Vec, x: PETSc.Vec, timings: dict[str, float] | None) -> None:
         t1 = time.perf_counter()
         analysis = 0.0
+        indptr, cols, values = self.A.getValuesCSR()
         if not self.analysed:
-            self._triples()
+            self._triples(indptr, cols)
             ordering = self._ordering()
             analysis = ordering + self._call(1)
             self.analysed = True
-        self.values = self.A.getValuesCSR()[2][self.mask].astype(np.float64)
+        self.values = values[self.mask].astype(np.float64)
         self.id.a_loc = self.ffi.cast("double *", self.ffi.from_buffer(self.values))
         factorisation = self._call(2)
         if int(self.id.infog[27]) > 0:
@@ -232,7 +232,7 @@ class DirectMumps(MumpsSolver):
         return 0.0 if self.id is None else float(self.id.rinfog[2])
 
     def destroy(self) -> None:
-        if getattr(self, "id", None) is not None:
+        if self.id is not None:
             try:
                 self._call(-2)
             finally:
