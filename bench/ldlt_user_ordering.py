@@ -7,7 +7,8 @@ cffi module (bpf.core.mumps: compiled once against Debian's dmumps_c.h), one
 process, the assembled matrix's upper triangle, SYM = 2 with bpf's settings (ICNTL(12) = 1,
 ICNTL(14) = 50, ICNTL(24) = 1). For a bench configuration's first step matrix (superset pattern,
 as factor_structure.py) and the plain periodic matrix of its mesh it times, in the same process:
-- MUMPS's own orderings PORD (bpf's) and AMD (ICNTL(7) = 4, 0): the reference;
+- MUMPS's own orderings PORD (bpf's until 2026-12-23; the rows keep the label "PORD (bpf's)") and AMD
+  (ICNTL(7) = 4, 0): the reference;
 - METIS_NodeND (libmetis5, ctypes) given as PERM_IN (ICNTL(7) = 1): on the whole graph but the
   dense gauge and rigid-body rows (numbered last), with each ring row numbered right after its
   element's last velocity dof (``ring_aware``), and on the quotient graph of supervariables
@@ -41,9 +42,10 @@ from factor_structure import COMM, as_scipy, first_step, metis_order  # noqa: E4
 
 from bpf.core import ordering as bpf_ordering  # noqa: E402
 from bpf.core.mumps import dmumps  # noqa: E402
-from bpf.core.problem import SUPERVARIABLES  # noqa: E402
+from bpf.core.problem import structure  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_ldlt_user_ordering.csv"
+
 
 class Mumps:
     """One MUMPS LDLᵀ instance on one process (ICNTL(i) 1-based as in the manual)."""
@@ -84,8 +86,8 @@ class Mumps:
 
     def set_ordering(self, ordering: int, perm_in: np.ndarray | None = None) -> None:
         self.id.icntl[6] = ordering
-        if perm_in is not None:
-            p = (perm_in + 1).astype(np.int32)
+        if perm_in is not None:  # 1-based, as bpf.core.ordering.perm_in gives it
+            p = np.ascontiguousarray(perm_in, dtype=np.int32)
             self.keep.append(p)
             self.id.perm_in = self.ffi.cast("int *", self.ffi.from_buffer(p))
 
@@ -98,16 +100,6 @@ class Mumps:
 
     def destroy(self) -> None:
         self.call(-2)
-
-
-def perm_in(order: np.ndarray) -> np.ndarray:
-    """MUMPS's PERM_IN, 0-based here (Mumps.set_ordering adds 1): bpf.core.ordering.perm_in less one."""
-    return bpf_ordering.perm_in(order).astype(np.int64) - 1
-
-
-def supervariables(fields: dict[str, np.ndarray], n: int) -> np.ndarray:
-    """bpf's supervariables (bpf.core.problem.SUPERVARIABLES) of the step matrix's fields."""
-    return bpf_ordering.supervariables(n, [(fields[name], size) for name, size in SUPERVARIABLES if name in fields])
 
 
 def metis_compressed(S: sp.csr_matrix, tail: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, float]:
@@ -154,7 +146,8 @@ def main() -> None:
         for name in args.only:
             _, A, fields, plain = first_step(name)
             step = as_scipy(A)  # its explicit zeros kept: the pattern is the superset's, as bpf's solver sees it
-            tail = np.concatenate([np.asarray(fields[k], np.int64) for k in ("gauge", "rigid") if k in fields])
+            bpf_structure = structure(fields, step.shape[0])  # bpf's supervariables and dense rows, as its solver gets them
+            tail = bpf_structure.tail
             P = as_scipy(plain)
             # own: the superset's explicit zeros dropped, the step's own nonzeros (what a fresh analysis would see)
             own = step.copy()
@@ -169,7 +162,7 @@ def main() -> None:
             runs += [("step matrix", "METIS ND, ring rows after their neighbours (PERM_IN)", step, 1,
                       functools.partial(metis_order, step, tail, ring)),
                      ("step matrix", "METIS ND of nodes, cells, points (PERM_IN)", step, 1,
-                      functools.partial(metis_compressed, step, tail, supervariables(fields, step.shape[0]))),
+                      functools.partial(metis_compressed, step, tail, bpf_structure.group)),
                      ("step's nonzeros only", "PORD (bpf's)", own, 4, None),
                      ("step's nonzeros only", "METIS ND (PERM_IN)", own, 1, own_order),
                      ("step matrix", "METIS ND of the step's nonzeros (PERM_IN)", step, 1, own_order)]
@@ -178,7 +171,7 @@ def main() -> None:
                 runs = [r for r in runs if r[0] == "step matrix" and r[1] in wanted]
             for label, how, S, ordering, user in runs:
                 order, secs = user() if user is not None else (None, 0.0)  # computed only for the runs kept
-                r = measure(lib, S, ordering, None if order is None else perm_in(order))
+                r = measure(lib, S, ordering, None if order is None else bpf_ordering.perm_in(order))
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label, "ordering": how,
                        "unknowns": S.shape[0], "metis_s": secs, **r}
                 w.writerow({k: row.get(k, "") for k in w.fieldnames})

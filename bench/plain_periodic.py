@@ -56,7 +56,7 @@ def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix
     return K, K.shape[0]
 
 
-def plain_structure(K: sp.csr_matrix, frame: Frame, nx: int, ny: int) -> Structure:
+def plain_structure(K: sp.csr_matrix, nx: int, ny: int) -> Structure:
     """bpf's supervariables of the plain matrix (bpf.core.ordering): a node's two velocity
     components (the gauge node's removed: pairs from 0), a cell's pressure dofs (the first
     pressure dof removed: cell k holds dofs 3k - 1 .. 3k + 1 of the kept ones)."""
@@ -84,7 +84,7 @@ def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsO
     A = serial_aij(K)
     b, x = A.createVecLeft(), A.createVecRight()
     b.array[:] = 1.0
-    solver = make_solver(MPI.COMM_SELF, options, plain_structure(K, frame, nx, ny))
+    solver = make_solver(MPI.COMM_SELF, options, plain_structure(K, nx, ny))
     solver.set_operator(A)
     t0 = time.perf_counter()
     timings: dict[str, float] = {}

@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 from conftest import COMM
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from bpf.app.case import CaseError, validate
 from bpf.app.simulation import Simulation
 from bpf.core import mumps
+from bpf.core.blocks import petsc_aij
 from bpf.core.mumps import DirectMumps, Structure
 from bpf.core.ordering import compressed_order, node_nd, pattern_graph, perm_in, supervariables
 from bpf.core.system import USER_ORDERING, MumpsOptions, SolverError
@@ -118,20 +120,14 @@ def test_metis_nodes_needs_fewer_flops_than_mumpss_orderings():
 
 
 def serial_aij(S: sp.csr_matrix) -> PETSc.Mat:
-    S = sp.csr_matrix(S)
-    S.sort_indices()
-    it = PETSc.IntType
-    A = PETSc.Mat().createAIJ(size=S.shape, csr=(S.indptr.astype(it), S.indices.astype(it), S.data), comm=PETSc.COMM_SELF)
-    A.assemble()
-    return A
+    n = S.shape[0]
+    return petsc_aij(sp.csr_matrix(S), (n, n), (n, n), MPI.COMM_SELF)
 
 
 @pytest.mark.parametrize("symmetric", [True, False])
 def test_direct_solve_of_a_known_system_and_a_singular_one(symmetric):
     """A grid Laplacian plus identity against a known solution (LDLᵀ and LU); a singular matrix
     is an error that says so, not NaNs."""
-    from mpi4py import MPI
-
     S = (grid_laplacian(12) + sp.eye(144)).tocsr()
     x_exact = np.linspace(-1.0, 2.0, 144)
     A = serial_aij(S)
@@ -193,8 +189,6 @@ def test_structure_of_the_step_matrix_groups_nodes_cells_and_ring_points():
 
 
 def test_auto_is_bpfs_ordering_where_it_can_run_and_pord_with_a_warning_elsewhere(monkeypatch, recwarn):
-    from mpi4py import MPI
-
     assert isinstance(mumps.make_solver(MPI.COMM_SELF, MumpsOptions()), DirectMumps)
     monkeypatch.setattr(mumps, "unavailable", lambda comm: "no METIS here")
     monkeypatch.setattr(mumps, "_WARNED_FALLBACK", False)
