@@ -8,7 +8,15 @@ factorisation and analysis, the factor's entries, and the ratio of the two mean 
 ⟨σ_xy⟩ must agree between the two to 1e-9 (the ordering changes round-off, not the solution).
 Appends to bench/results_ordering_ab.csv.
 
+``--plain`` (one process) also times, after each round of steps, one fresh factorisation of the
+plain periodic Stokes matrix of the same mesh (bench/plain_periodic.py, the issue's limit
+reference) with each of MUMPS's PORD and AMD orderings and with bpf's, so that the step's ratio to
+each reference divides timings taken in the same minutes: the ratio of the means, and the median
+over the rounds of each round's ratio. One ordering may then be given alone. Appends those to
+bench/results_interleaved_plain.csv.
+
 Run:  docker/run python3 bench/ordering_ab.py [--only ten64 ten128] [--steps 20] [--orderings pord metis-nodes]
+      docker/run python3 bench/ordering_ab.py --only ten128 --steps 12 --orderings auto --plain
 """
 
 from __future__ import annotations
@@ -25,6 +33,10 @@ from petsc4py import PETSc
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402
 from bench import COMM, case, configurations  # noqa: E402
+from plain_periodic import plain_periodic_factorisation  # noqa: E402
+
+from bpf.core.frame import Frame  # noqa: E402
+from bpf.core.system import USER_ORDERING, MumpsOptions  # noqa: E402
 
 from bpf.app.blas import describe, dgemm_gflops, loaded_blas  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402
@@ -32,6 +44,10 @@ from bpf.app.simulation import Simulation  # noqa: E402
 bench.Assembled.solve = bench._solve  # without the bench's hook that copies each system for its bare re-solve
 
 CSV = Path(__file__).resolve().parent / "results_ordering_ab.csv"
+PLAIN_CSV = Path(__file__).resolve().parent / "results_interleaved_plain.csv"
+#: the plain matrix's references: MUMPS's PORD and AMD (through PETSc), bpf's ordering (MUMPS called directly)
+PLAIN_REFERENCES = {"pord": MumpsOptions(ordering=4), "amd": MumpsOptions(ordering=0),
+                    "bpf": MumpsOptions(ordering=USER_ORDERING)}
 
 
 def step(sim: Simulation, k: int) -> tuple[float, float, dict]:
@@ -52,8 +68,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64", "ten128"])
     ap.add_argument("--steps", type=int, default=20)
-    ap.add_argument("--orderings", nargs=2, default=["pord", "metis-nodes"])
+    ap.add_argument("--orderings", nargs="+", default=["pord", "metis-nodes"])
+    ap.add_argument("--plain", action="store_true",
+                    help="time the plain periodic matrix's fresh factorisations between the rounds of steps")
     args = ap.parse_args()
+    if len(args.orderings) not in (1, 2) or (len(args.orderings) == 1 and not args.plain):
+        ap.error("--orderings takes two orderings, or one with --plain")
+    if args.plain and COMM.size > 1:
+        ap.error("--plain is serial (the plain reference is assembled on one process)")
     PETSc.Log.begin()  # the PETSc events MumpsSolver's timings read
     blas, gflops = describe(loaded_blas()), dgemm_gflops()
     new = not CSV.exists()
@@ -72,13 +94,17 @@ def main() -> None:
             for s in sims:  # warm-up (JIT, first analysis), not timed
                 step(s, 0)
             times, sigma, tm = ([[] for _ in sims] for _ in range(3))
+            plain: dict[str, list[float]] = {k: [] for k in (PLAIN_REFERENCES if args.plain else ())}
+            frame = Frame(size, size, 1.0, 1.0)
             for k in range(1, args.steps + 1):
                 for i in (range(len(sims)) if k % 2 else reversed(range(len(sims)))):
                     seconds, s_xy, timings = step(sims[i], k)
                     times[i].append(seconds)
                     sigma[i].append(s_xy)
                     tm[i].append(timings)
-            diff = float(np.max(np.abs(np.array(sigma[1]) - np.array(sigma[0])) / np.abs(np.array(sigma[0]))))
+                for ref in (plain if k % 2 else reversed(plain)):
+                    plain[ref].append(plain_periodic_factorisation(frame, nx, nx, PLAIN_REFERENCES[ref])["plain_periodic_s"])
+            diff = 0.0 if len(sims) == 1 else float(np.max(np.abs(np.array(sigma[1]) - np.array(sigma[0])) / np.abs(np.array(sigma[0]))))
             means = [float(np.mean(t)) for t in times]
             for i, ordering in enumerate(args.orderings):
                 row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ranks": COMM.size, "ordering": ordering,
@@ -94,7 +120,40 @@ def main() -> None:
                           f"factor={row['factorisation_s']:.3f}s analysis={row['analysis_s']:.3f}s "
                           f"entries={row['factor_entries'] / 1e6:.2f}M ratio={row['ratio_to_first']:.3f} "
                           f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f}, {blas})", flush=True)
+            if plain:
+                interleaved(name, args.orderings, times, tm, plain, gflops)
             assert diff < 1e-9, f"the orderings' ⟨σ_xy⟩ differ by {diff:.2e}"
+
+
+def interleaved(name: str, orderings: list[str], times: list[list[float]], tm: list[list[dict]],
+                plain: dict[str, list[float]], gflops: float) -> None:
+    """Each ordering's step against each plain reference timed in the same rounds: the ratio of the
+    means, and the median of the rounds' ratios (robust to the machine's drift); appended to PLAIN_CSV."""
+    fields = ["date", "case", "ordering", "steps", "step_s", "factorisation_s"]
+    for ref in plain:
+        fields += [f"plain_{ref}_s", f"plain_{ref}_spread_s", f"step_over_plain_{ref}", f"median_round_ratio_{ref}"]
+    fields.append("dgemm_gflops")
+    new = not PLAIN_CSV.exists()
+    with PLAIN_CSV.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fields)
+        if new:
+            w.writeheader()
+        for i, ordering in enumerate(orderings):
+            step_s = np.array(times[i])
+            row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ordering": ordering, "steps": len(step_s),
+                   "step_s": float(step_s.mean()), "factorisation_s": float(np.mean([t["factorisation"] for t in tm[i]])),
+                   "dgemm_gflops": gflops}
+            text = []
+            for ref, seconds in plain.items():
+                seconds = np.array(seconds)
+                row.update({f"plain_{ref}_s": float(seconds.mean()), f"plain_{ref}_spread_s": float(np.ptp(seconds)),
+                            f"step_over_plain_{ref}": float(step_s.mean() / seconds.mean()),
+                            f"median_round_ratio_{ref}": float(np.median(step_s / seconds))})
+                text.append(f"plain {ref} {seconds.mean():.3f}s (±{np.ptp(seconds) / 2:.3f}) "
+                            f"step/plain {row[f'step_over_plain_{ref}']:.2f} (rounds' median {row[f'median_round_ratio_{ref}']:.2f})")
+            w.writerow(row)
+            fh.flush()
+            print(f"{name:>7} {ordering:>12}: step={row['step_s']:.3f}s; " + "; ".join(text), flush=True)
 
 
 if __name__ == "__main__":
