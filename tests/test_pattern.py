@@ -135,3 +135,28 @@ def test_ldlt_gives_lu_s_run_on_one_and_two_ranks(shared):
         entries[symmetric] = sim.problem.last_timings["factor_entries"]
     np.testing.assert_allclose(out[True][:, 3:5], out[False][:, 3:5], rtol=1e-9, atol=2e-11)
     assert entries[True] < 0.7 * entries[False]
+
+
+def test_motion_ahead_extrapolates_the_velocity_trend_exactly_for_a_linear_velocity():
+    """The superset pattern's prediction (Particles.motion_ahead): for velocities linear in time,
+    U(t) = U₀ + a t and ω(t) = ω₀ + b t, the centres and orientations ahead are exact, after unequal
+    steps too; with one stored velocity it is the straight line of the last one."""
+    sim = Simulation(sheared_case(True), COMM)
+    st = sim.particles.state
+    U0, a = np.array([[0.3, -0.1], [-0.2, 0.05]]), np.array([[0.8, 0.4], [-0.6, 1.1]])
+    w0, b = np.array([0.5, -0.3]), np.array([0.7, -0.9])
+    t2, t1, t = 0.0, 0.07, 0.1  # the times of U_prev2, U_prev and now (steps 0.07 then 0.03)
+    X, theta = st.X.copy(), st.theta.copy()
+    st.U_prev, st.U_prev2 = U0 + a * t1, U0 + a * t2
+    st.omega_prev, st.omega_prev2 = w0 + b * t1, w0 + b * t2
+    st.dt_prev, st.dt_prev2 = t - t1, t1 - t2
+    s = np.array([0.02, 0.05, 0.4])
+    Xs, thetas = sim.particles.motion_ahead(s)
+    for k, sk in enumerate(s):
+        # ∫ₜ^{t+s} U = s (U₀ + a t) + a s²/2; θ turns against ω (θ' = −ω)
+        np.testing.assert_allclose(Xs[k], X + sk * (U0 + a * t) + a * sk ** 2 / 2, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(thetas[k], theta - (sk * (w0 + b * t) + b * sk ** 2 / 2), rtol=0, atol=1e-14)
+    st.U_prev2 = st.omega_prev2 = None  # one velocity stored: its straight line
+    Xs, thetas = sim.particles.motion_ahead(s)
+    np.testing.assert_allclose(Xs, X + s[:, None, None] * st.U_prev, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(thetas, theta - s[:, None] * st.omega_prev, rtol=0, atol=1e-14)

@@ -113,18 +113,28 @@ class Particles:
 
     def predicted(self, frame: Frame, t: float, dt: float, steps: int,
                   mesh: RingMesh | None = None) -> list[tuple[float, RingBlocks | None]]:
-        """(shift, rings) at t + j dt, j = 1..steps, moving with the last solved velocities (for
-        the superset sparsity pattern; exactness is not needed, a miss only costs an analysis)."""
+        """(shift, rings) at t + j dt, j = 1..steps, moved as ``motion_ahead`` predicts (for the
+        superset sparsity pattern; exactness is not needed, a miss only costs an analysis)."""
+        shifts = [frame.shift(t + j * dt) for j in range(1, steps + 1)]
+        if not len(self):
+            return [(shift, None) for shift in shifts]
+        X, theta = self.motion_ahead(dt * np.arange(1, steps + 1))
+        return [(shift, self.rings(frame, shift, Xj, thetaj, mesh)) for shift, Xj, thetaj in zip(shifts, X, theta)]
+
+    def motion_ahead(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (len(s), N, 2) and orientations (len(s), N) a time s ahead, extrapolated from the
+        last solved velocities and their trend: U(t + s) ≈ U_prev + (s + Δt_prev) (U_prev − U_prev2) /
+        Δt_prev2, integrated (a linear velocity; the last velocity alone before two are stored)."""
         st = self.state
+        s = np.asarray(s, dtype=float)[:, None]
         U = st.U_prev if st.U_prev is not None else np.zeros_like(st.X)
         omega = st.omega_prev if st.omega_prev is not None else np.zeros_like(st.theta)
-        out = []
-        for j in range(1, steps + 1):
-            shift = frame.shift(t + j * dt)
-            rings = (self.rings(frame, shift, st.X + j * dt * U, st.theta - j * dt * omega, mesh)
-                     if len(self) else None)
-            out.append((shift, rings))
-        return out
+        dX, dtheta = s[..., None] * U, -s * omega
+        if st.U_prev2 is not None and st.dt_prev2 > 0:
+            ramp = s * s / 2 + st.dt_prev * s  # ∫_0^s (σ + Δt_prev) dσ
+            dX = dX + ramp[..., None] * (st.U_prev - st.U_prev2) / st.dt_prev2
+            dtheta = dtheta - ramp * (st.omega_prev - st.omega_prev2) / st.dt_prev2
+        return st.X + dX, st.theta + dtheta
 
 
 def resolution_warnings(case: dict[str, Any], frame: Frame, h: float) -> list[str]:
