@@ -1,0 +1,113 @@
+"""The superset pattern's motion prediction and lookahead, step by step in one process (issue 14).
+
+The superset sparsity pattern (bpf.core.pattern) covers the collocation points at the next
+``lookahead`` steps as ``Particles.motion_ahead`` predicts them; a point that lands outside
+(beyond the quarter-element widening) costs a MUMPS analysis. This script builds one Simulation
+per variant ``kind:lookahead`` of one bench configuration at a given step and steps them in turn
+(the order alternates), so that all see the same machine:
+- ``trend``: bpf's prediction, the last velocity and its trend (a linear velocity, integrated);
+- ``linear``: the last velocity alone, bpf's prediction until 2026-12-24 (the reference).
+Per variant it reports the mean step, numeric factorisation and factor entries, the analyses, and
+the ratio to the first variant; ⟨σ_xy⟩ must agree with the first variant's to 1e-9 on every step
+(the pattern changes the fill and round-off, not the solution). Appends to
+bench/results_prediction_ab.csv.
+
+Run:  docker/run python3 bench/prediction_ab.py --only ten64 --dt 0.02 --steps 60 --variants linear:10 trend:10 trend:7
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+from petsc4py import PETSc
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench  # noqa: E402
+from bench import COMM, case, configurations  # noqa: E402
+from ordering_ab import step  # noqa: E402
+
+from bpf.app.blas import dgemm_gflops  # noqa: E402
+from bpf.app.simulation import Simulation  # noqa: E402
+
+bench.Assembled.solve = bench._solve  # without the bench's hook that copies each system for its bare re-solve
+
+CSV = Path(__file__).resolve().parent / "results_prediction_ab.csv"
+
+
+def linear_motion(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The reference: centres and orientations a time s ahead moved with the last velocities alone."""
+    st = self.state
+    s = np.asarray(s, dtype=float)[:, None]
+    U = st.U_prev if st.U_prev is not None else np.zeros_like(st.X)
+    omega = st.omega_prev if st.omega_prev is not None else np.zeros_like(st.theta)
+    return st.X + s[..., None] * U, st.theta - s * omega
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="*", default=["ten64"])
+    ap.add_argument("--dt", type=float, default=0.02, help="the time step (the ten-particle demo's: 0.02)")
+    ap.add_argument("--steps", type=int, default=60)
+    ap.add_argument("--variants", nargs="+", default=["linear:10", "trend:10"], help="kind:lookahead, kind trend or linear")
+    args = ap.parse_args()
+    variants = []
+    for v in args.variants:
+        kind, _, ahead = v.partition(":")
+        if kind not in ("trend", "linear") or not ahead.isdigit():
+            ap.error(f"variant {v!r}: expected trend:N or linear:N")
+        variants.append((v, kind, int(ahead)))
+    PETSc.Log.begin()  # the PETSc events MumpsSolver's timings read
+    gflops = dgemm_gflops()
+    new = not CSV.exists()
+    with CSV.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, ["date", "case", "ranks", "dt", "variant", "steps", "step_s", "factorisation_s",
+                                "factor_entries", "analyses", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"])
+        if new and COMM.rank == 0:
+            w.writeheader()
+        for name in args.only:
+            nx, parts, size = configurations()[name]()
+            sims = []
+            for _, kind, ahead in variants:
+                c = case(nx, parts, dt=args.dt, size=size)
+                c["solver"]["lookahead"] = ahead
+                sim = Simulation(c, COMM)
+                if kind == "linear":
+                    sim.particles.motion_ahead = types.MethodType(linear_motion, sim.particles)
+                sims.append(sim)
+            for s in sims:  # warm-up (JIT, first analysis), not timed
+                step(s, 0)
+            times, sigma, factor, entries = ([[] for _ in sims] for _ in range(4))
+            analyses = [0] * len(sims)
+            for k in range(1, args.steps + 1):
+                for i in (range(len(sims)) if k % 2 else reversed(range(len(sims)))):
+                    seconds, s_xy, timings = step(sims[i], k)
+                    times[i].append(seconds)
+                    sigma[i].append(s_xy)
+                    factor[i].append(timings["factorisation"])
+                    entries[i].append(timings["factor_entries"])
+                    analyses[i] += sims[i].problem.reanalysed
+            first = np.array(sigma[0])
+            for i, (label, _, _) in enumerate(variants):
+                diff = float(np.max(np.abs(np.array(sigma[i]) - first) / np.abs(first)))
+                row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ranks": COMM.size, "dt": args.dt,
+                       "variant": label, "steps": args.steps, "step_s": float(np.mean(times[i])),
+                       "factorisation_s": float(np.mean(factor[i])), "factor_entries": float(np.mean(entries[i])),
+                       "analyses": analyses[i], "ratio_to_first": float(np.mean(times[i]) / np.mean(times[0])),
+                       "max_sigma_xy_difference": diff, "dgemm_gflops": gflops}
+                if COMM.rank == 0:
+                    w.writerow(row)
+                    fh.flush()
+                    print(f"{name:>7} dt={args.dt:g} {label:>10}: step={row['step_s']:.3f}s ratio={row['ratio_to_first']:.3f} "
+                          f"factor={row['factorisation_s']:.3f}s entries={row['factor_entries'] / 1e6:.2f}M "
+                          f"analyses={analyses[i]}/{args.steps} |Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f})", flush=True)
+                assert diff < 1e-9, f"{label}: ⟨σ_xy⟩ differs from {variants[0][0]}'s by {diff:.2e}"
+
+
+if __name__ == "__main__":
+    main()
