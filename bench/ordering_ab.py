@@ -64,6 +64,34 @@ def step(sim: Simulation, k: int) -> tuple[float, float, dict]:
     return time.perf_counter() - t0, sol.stress.sigma_xy, dict(sim.problem.last_timings)
 
 
+def step_in_turn(sims: list[Simulation], steps: int, between=None) -> tuple[list[list], list[list], list[list], list[int]]:
+    """Steps 1..steps of each simulation in turn (which goes first alternates), after an untimed
+    step 0 (JIT, first analysis); ``between(k)`` runs after each round. Per simulation: the steps'
+    seconds, ⟨σ_xy⟩ and solver timings, and the number of analyses."""
+    for s in sims:
+        step(s, 0)
+    times, sigma, tm = ([[] for _ in sims] for _ in range(3))
+    analyses = [0] * len(sims)
+    for k in range(1, steps + 1):
+        for i in (range(len(sims)) if k % 2 else reversed(range(len(sims)))):
+            seconds, s_xy, timings = step(sims[i], k)
+            times[i].append(seconds)
+            sigma[i].append(s_xy)
+            tm[i].append(timings)
+            analyses[i] += sims[i].problem.reanalysed
+        if between is not None:
+            between(k)
+    return times, sigma, tm, analyses
+
+
+def record(w: csv.DictWriter, fh, row: dict, text: str) -> None:
+    """One CSV row (flushed: a crash keeps the rows before) and its line on stdout, from rank 0."""
+    if COMM.rank == 0:
+        w.writerow(row)
+        fh.flush()
+        print(text, flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64", "ten128"])
@@ -91,19 +119,14 @@ def main() -> None:
                 c = case(nx, parts, size=size)
                 c["solver"]["ordering"] = ordering
                 sims.append(Simulation(c, COMM))
-            for s in sims:  # warm-up (JIT, first analysis), not timed
-                step(s, 0)
-            times, sigma, tm = ([[] for _ in sims] for _ in range(3))
             plain: dict[str, list[float]] = {k: [] for k in (PLAIN_REFERENCES if args.plain else ())}
             frame = Frame(size, size, 1.0, 1.0)
-            for k in range(1, args.steps + 1):
-                for i in (range(len(sims)) if k % 2 else reversed(range(len(sims)))):
-                    seconds, s_xy, timings = step(sims[i], k)
-                    times[i].append(seconds)
-                    sigma[i].append(s_xy)
-                    tm[i].append(timings)
+
+            def references(k: int) -> None:
                 for ref in (plain if k % 2 else reversed(plain)):
                     plain[ref].append(plain_periodic_factorisation(frame, nx, nx, PLAIN_REFERENCES[ref])["plain_periodic_s"])
+
+            times, sigma, tm, _ = step_in_turn(sims, args.steps, references)
             diff = 0.0 if len(sims) == 1 else float(np.max(np.abs(np.array(sigma[1]) - np.array(sigma[0])) / np.abs(np.array(sigma[0]))))
             means = [float(np.mean(t)) for t in times]
             for i, ordering in enumerate(args.orderings):
@@ -113,13 +136,10 @@ def main() -> None:
                        "analysis_s": float(np.mean([t["analysis"] for t in tm[i]])),
                        "factor_entries": int(tm[i][-1]["factor_entries"]), "ratio_to_first": means[i] / means[0],
                        "max_sigma_xy_difference": diff, "dgemm_gflops": gflops}
-                if COMM.rank == 0:
-                    w.writerow(row)
-                    fh.flush()
-                    print(f"{name:>7} ranks={COMM.size} {ordering:>12}: step={row['step_s']:.3f}s "
-                          f"factor={row['factorisation_s']:.3f}s analysis={row['analysis_s']:.3f}s "
-                          f"entries={row['factor_entries'] / 1e6:.2f}M ratio={row['ratio_to_first']:.3f} "
-                          f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f}, {blas})", flush=True)
+                record(w, fh, row, f"{name:>7} ranks={COMM.size} {ordering:>12}: step={row['step_s']:.3f}s "
+                       f"factor={row['factorisation_s']:.3f}s analysis={row['analysis_s']:.3f}s "
+                       f"entries={row['factor_entries'] / 1e6:.2f}M ratio={row['ratio_to_first']:.3f} "
+                       f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f}, {blas})")
             if plain:
                 interleaved(name, args.orderings, times, tm, plain, gflops)
             assert diff < 1e-9, f"the orderings' ⟨σ_xy⟩ differ by {diff:.2e}"
@@ -151,9 +171,7 @@ def interleaved(name: str, orderings: list[str], times: list[list[float]], tm: l
                             f"median_round_ratio_{ref}": float(np.median(step_s / seconds))})
                 text.append(f"plain {ref} {seconds.mean():.3f}s (±{np.ptp(seconds) / 2:.3f}) "
                             f"step/plain {row[f'step_over_plain_{ref}']:.2f} (rounds' median {row[f'median_round_ratio_{ref}']:.2f})")
-            w.writerow(row)
-            fh.flush()
-            print(f"{name:>7} {ordering:>12}: step={row['step_s']:.3f}s; " + "; ".join(text), flush=True)
+            record(w, fh, row, f"{name:>7} {ordering:>12}: step={row['step_s']:.3f}s; " + "; ".join(text))
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ from petsc4py import PETSc
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402
 from bench import COMM, case, configurations  # noqa: E402
-from ordering_ab import step  # noqa: E402
+from ordering_ab import record, step_in_turn  # noqa: E402
 
 from bpf.app.blas import dgemm_gflops  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402
@@ -80,32 +80,20 @@ def main() -> None:
                 if kind == "linear":
                     sim.particles.motion_ahead = types.MethodType(linear_motion, sim.particles)
                 sims.append(sim)
-            for s in sims:  # warm-up (JIT, first analysis), not timed
-                step(s, 0)
-            times, sigma, factor, entries = ([[] for _ in sims] for _ in range(4))
-            analyses = [0] * len(sims)
-            for k in range(1, args.steps + 1):
-                for i in (range(len(sims)) if k % 2 else reversed(range(len(sims)))):
-                    seconds, s_xy, timings = step(sims[i], k)
-                    times[i].append(seconds)
-                    sigma[i].append(s_xy)
-                    factor[i].append(timings["factorisation"])
-                    entries[i].append(timings["factor_entries"])
-                    analyses[i] += sims[i].problem.reanalysed
+            times, sigma, tm, analyses = step_in_turn(sims, args.steps)
             first = np.array(sigma[0])
             for i, (label, _, _) in enumerate(variants):
                 diff = float(np.max(np.abs(np.array(sigma[i]) - first) / np.abs(first)))
                 row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ranks": COMM.size, "dt": args.dt,
                        "variant": label, "steps": args.steps, "step_s": float(np.mean(times[i])),
-                       "factorisation_s": float(np.mean(factor[i])), "factor_entries": float(np.mean(entries[i])),
+                       "factorisation_s": float(np.mean([t["factorisation"] for t in tm[i]])),
+                       "factor_entries": float(np.mean([t["factor_entries"] for t in tm[i]])),
                        "analyses": analyses[i], "ratio_to_first": float(np.mean(times[i]) / np.mean(times[0])),
                        "max_sigma_xy_difference": diff, "dgemm_gflops": gflops}
-                if COMM.rank == 0:
-                    w.writerow(row)
-                    fh.flush()
-                    print(f"{name:>7} dt={args.dt:g} {label:>10}: step={row['step_s']:.3f}s ratio={row['ratio_to_first']:.3f} "
-                          f"factor={row['factorisation_s']:.3f}s entries={row['factor_entries'] / 1e6:.2f}M "
-                          f"analyses={analyses[i]}/{args.steps} |Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f})", flush=True)
+                record(w, fh, row, f"{name:>7} dt={args.dt:g} {label:>10}: step={row['step_s']:.3f}s "
+                       f"ratio={row['ratio_to_first']:.3f} factor={row['factorisation_s']:.3f}s "
+                       f"entries={row['factor_entries'] / 1e6:.2f}M analyses={analyses[i]}/{args.steps} "
+                       f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f})")
                 assert diff < 1e-9, f"{label}: ⟨σ_xy⟩ differs from {variants[0][0]}'s by {diff:.2e}"
 
 
