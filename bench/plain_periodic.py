@@ -16,6 +16,7 @@ import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from bpf.core.blocks import petsc_aij
 from bpf.core.frame import Frame
 from bpf.core.mumps import Structure, make_solver
 from bpf.core.system import MumpsOptions
@@ -68,14 +69,9 @@ def plain_structure(K: sp.csr_matrix, nx: int, ny: int) -> Structure:
 
 
 def serial_aij(K: sp.csr_matrix) -> PETSc.Mat:
-    """The scipy matrix K as an assembled PETSc AIJ matrix on one process."""
-    K = K.tocsr()
-    K.sort_indices()
-    it = PETSc.IntType
-    A = PETSc.Mat().createAIJ(size=K.shape, csr=(K.indptr.astype(it), K.indices.astype(it), K.data),
-                              comm=PETSc.COMM_SELF)
-    A.assemble()
-    return A
+    """The scipy matrix K as an assembled PETSc AIJ matrix on one process (bpf.core.blocks.petsc_aij)."""
+    (m, n) = K.shape
+    return petsc_aij(sp.csr_matrix(K), (m, m), (n, n), MPI.COMM_SELF)
 
 
 def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsOptions) -> dict:
