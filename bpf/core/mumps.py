@@ -203,7 +203,7 @@ class DirectMumps(MumpsSolver):
             ordering = self._ordering()
             analysis = ordering + self._call(1)
             self.analysed = True
-        self.values = values[self.mask].astype(np.float64)
+        self.values = values[self.mask].astype(np.float64, copy=False)  # the mask's selection is the copy MUMPS keeps
         self.id.a_loc = self.ffi.cast("double *", self.ffi.from_buffer(self.values))
         factorisation = self._call(2)
         if int(self.id.infog[27]) > 0:
