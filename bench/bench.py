@@ -35,6 +35,8 @@ from __future__ import annotations
 import argparse
 import csv
 import platform
+from collections.abc import Iterator
+from contextlib import contextmanager
 import resource
 import time
 from dataclasses import replace
@@ -58,6 +60,22 @@ from bpf.core.mumps import Structure, make_solver  # noqa: E402
 from bpf.core.system import USER_ORDERING, MumpsOptions, field_rhs  # noqa: E402
 
 COMM = MPI.COMM_WORLD
+
+
+@contextmanager
+def appending(path: Path, fields: list[str], header: bool = True) -> Iterator[tuple[csv.DictWriter, object]]:
+    """A results CSV opened to append rows (the writer and its file, to flush row by row).
+
+    The header goes first when the file is new or empty: a run killed before its first row leaves
+    an empty file, whose next rows would otherwise have no header. ``header=False`` on the ranks
+    that do not write."""
+    new = not path.exists() or path.stat().st_size == 0
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fields)
+        if new and header:
+            w.writeheader()
+            fh.flush()
+        yield w, fh
 
 
 def particles(n: int, major: float, minor: float, seed: int = 20051127, size: float = 1.0) -> list[dict]:
@@ -332,11 +350,7 @@ def main() -> None:
                 header = f.readline().strip().split(",")
             if header != fieldnames:  # an older layout: keep it aside, start a new file
                 args.csv.rename(args.csv.with_name(args.csv.stem + "_" + time.strftime("%Y%m%d%H%M%S") + ".csv"))
-        new = not args.csv.exists()
-        with open(args.csv, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=fieldnames)
-            if new:
-                w.writeheader()
+        with appending(args.csv, fieldnames) as (w, _):
             for r in results:
                 w.writerow({"date": time.strftime("%Y-%m-%d %H:%M"), "machine": f"{platform.node()} {platform.processor() or platform.machine()}", **r})
         print(f"appended to {args.csv}")

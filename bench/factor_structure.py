@@ -38,7 +38,6 @@ Run:  docker/run python3 bench/factor_structure.py [--only ten64] [--lookahead 1
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -48,7 +47,7 @@ import scipy.sparse as sp
 from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import COMM, case, configurations  # noqa: E402
+from bench import COMM, appending, case, configurations  # noqa: E402
 from plain_periodic import plain_periodic_matrix, serial_aij  # noqa: E402
 
 from bpf.app.simulation import Simulation  # noqa: E402
@@ -286,12 +285,8 @@ def main() -> None:
             runs += [(f"step matrix, ICNTL(7) = {o}", A, {7: o}, {}) for o in (0, 2, 6)]
             runs += [(f"step matrix, pivot threshold CNTL(1) = {c1:g}", A, {}, {1: c1}) for c1 in (1e-3, 1e-4, 1e-6)]
             runs += [("step matrix, user ordering ICNTL(7) = 1", A, {7: 1}, {})]
-        new = not CSV.exists()
-        with CSV.open("a", newline="") as fh:
-            w = csv.DictWriter(fh, ["date", "case", "lookahead", "matrix", "unknowns", "ordering", "factor_entries", "flops",
-                                    "delayed_pivots", "residual", "fresh_s", "numeric_s", "error"])
-            if new:
-                w.writeheader()
+        with appending(CSV, ["date", "case", "lookahead", "matrix", "unknowns", "ordering", "factor_entries", "flops",
+                             "delayed_pivots", "residual", "fresh_s", "numeric_s", "error"]) as (w, fh):
             for label, M, icntl, cntl, *extra in runs:
                 r = factorise(M, icntl, cntl, **(extra[0] if extra else {}))
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "lookahead": args.lookahead, "matrix": label,

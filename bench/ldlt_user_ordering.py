@@ -28,7 +28,6 @@ Run:  docker/run python3 bench/ldlt_user_ordering.py [--only ten64 ten128] [--co
 from __future__ import annotations
 
 import argparse
-import csv
 import functools
 import sys
 import time
@@ -38,6 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench import appending  # noqa: E402
 from factor_structure import COMM, as_scipy, first_step, metis_order  # noqa: E402
 
 from bpf.core import ordering as bpf_ordering  # noqa: E402
@@ -137,12 +137,8 @@ def main() -> None:
     if COMM.size > 1:
         raise SystemExit("ldlt_user_ordering.py is serial")
     lib = dmumps(COMM)  # bpf's cffi module of dmumps_c (bpf.core.mumps)
-    new = not CSV.exists()
-    with CSV.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, ["date", "case", "matrix", "ordering", "unknowns", "metis_s", "analysis_s", "numeric_s",
-                                "flops", "factor_entries", "delayed_pivots", "ordering_used", "residual", "error"])
-        if new:
-            w.writeheader()
+    with appending(CSV, ["date", "case", "matrix", "ordering", "unknowns", "metis_s", "analysis_s", "numeric_s",
+                         "flops", "factor_entries", "delayed_pivots", "ordering_used", "residual", "error"]) as (w, fh):
         for name in args.only:
             _, A, fields, plain = first_step(name)
             step = as_scipy(A)  # its explicit zeros kept: the pattern is the superset's, as bpf's solver sees it

@@ -106,12 +106,9 @@ def main() -> None:
         ap.error("--plain is serial (the plain reference is assembled on one process)")
     PETSc.Log.begin()  # the PETSc events MumpsSolver's timings read
     blas, gflops = describe(loaded_blas()), dgemm_gflops()
-    new = not CSV.exists()
-    with CSV.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, ["date", "case", "ranks", "ordering", "steps", "step_s", "factorisation_s", "analysis_s",
-                                "factor_entries", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"])
-        if new and COMM.rank == 0:
-            w.writeheader()
+    with bench.appending(CSV, ["date", "case", "ranks", "ordering", "steps", "step_s", "factorisation_s", "analysis_s",
+                               "factor_entries", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"],
+                         header=COMM.rank == 0) as (w, fh):
         for name in args.only:
             nx, parts, size = configurations()[name]()
             sims = []
@@ -153,11 +150,7 @@ def interleaved(name: str, orderings: list[str], times: list[list[float]], tm: l
     for ref in plain:
         fields += [f"plain_{ref}_s", f"plain_{ref}_spread_s", f"step_over_plain_{ref}", f"median_round_ratio_{ref}"]
     fields.append("dgemm_gflops")
-    new = not PLAIN_CSV.exists()
-    with PLAIN_CSV.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fields)
-        if new:
-            w.writeheader()
+    with bench.appending(PLAIN_CSV, fields) as (w, fh):
         for i, ordering in enumerate(orderings):
             step_s = np.array(times[i])
             row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ordering": ordering, "steps": len(step_s),

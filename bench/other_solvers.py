@@ -20,7 +20,6 @@ Run:  docker/run python3 bench/other_solvers.py [--only ten64]
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -28,7 +27,7 @@ from pathlib import Path
 from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import COMM  # noqa: E402
+from bench import COMM, appending  # noqa: E402
 from factor_structure import first_step  # noqa: E402
 
 from bpf.core.system import MumpsOptions, MumpsSolver  # noqa: E402
@@ -88,11 +87,7 @@ def main() -> None:
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("other_solvers.py is serial (the plain reference is assembled on one process)")
-    new = not CSV.exists()
-    with CSV.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, ["date", "case", "matrix", "unknowns", "solver", "fresh_s", "numeric_s", "residual"])
-        if new:
-            w.writeheader()
+    with appending(CSV, ["date", "case", "matrix", "unknowns", "solver", "fresh_s", "numeric_s", "residual"]) as (w, fh):
         for name in args.only:
             _, step, _, plain = first_step(name)
             for label, (solver, options) in SOLVERS.items():

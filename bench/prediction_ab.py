@@ -18,7 +18,6 @@ Run:  docker/run python3 bench/prediction_ab.py --only ten64 --dt 0.02 --steps 6
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 import types
@@ -64,12 +63,9 @@ def main() -> None:
         variants.append((v, kind, int(ahead)))
     PETSc.Log.begin()  # the PETSc events MumpsSolver's timings read
     gflops = dgemm_gflops()
-    new = not CSV.exists()
-    with CSV.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, ["date", "case", "ranks", "dt", "variant", "steps", "step_s", "factorisation_s",
-                                "factor_entries", "analyses", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"])
-        if new and COMM.rank == 0:
-            w.writeheader()
+    with bench.appending(CSV, ["date", "case", "ranks", "dt", "variant", "steps", "step_s", "factorisation_s", "factor_entries",
+                               "analyses", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"],
+                         header=COMM.rank == 0) as (w, fh):
         for name in args.only:
             nx, parts, size = configurations()[name]()
             sims = []

@@ -15,7 +15,6 @@ Appends to bench/results_stale_factor.csv.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -24,6 +23,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "demos"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench import appending  # noqa: E402
 from single_particle import case  # noqa: E402
 
 from bpf.app.case import validate  # noqa: E402
@@ -101,11 +102,7 @@ def main() -> None:
         print(rows[-1], flush=True)
         for obj in (direct, ksp, x, xd):
             obj.destroy()
-    new = not CSV.exists()
-    with CSV.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, list(rows[0]))
-        if new:
-            w.writeheader()
+    with appending(CSV, list(rows[0])) as (w, _):
         w.writerows(rows)
     print(f"appended to {CSV}")
 
