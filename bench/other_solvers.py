@@ -1,13 +1,15 @@
 """The other direct solvers of Debian's PETSc on the step matrix and the plain reference (issue 14).
 
-Debian 13's MUMPS has no METIS or SCOTCH, and PETSc passes it no user ordering, so bpf's
-factorisation orders with PORD. Two other sparse direct solvers ship with Debian's PETSc:
+Debian 13's MUMPS has no METIS or SCOTCH, and PETSc passes it no user ordering, so MUMPS through
+PETSc orders with PORD (bpf's own runs, since 2026-12-23, call MUMPS directly with bpf's ordering:
+bench/ordering_ab.py compares the two). Two other sparse direct solvers ship with Debian's PETSc:
 UMFPACK (SuiteSparse 7, whose METIS ordering it can use) and SuperLU_dist. For one bench
 configuration this times, for the plain periodic Stokes matrix of the mesh (bench/plain_periodic.py)
 and for the first step's matrix (superset pattern), a fresh factorisation + solve and a numeric
 refactorisation + solve of the same matrix, with
 
-- MUMPS as bpf runs it (LDLᵀ, PORD; `bpf.core.system.MumpsSolver`) and its LU,
+- MUMPS through PETSc with bpf's settings (LDLᵀ, PORD; `bpf.core.system.MumpsSolver`; labelled
+  "MUMPS LDLT (bpf)" in the rows of 2026-12-17, when it was bpf's factorisation) and its LU,
 - UMFPACK with its default ordering, AMD and METIS (`-mat_umfpack_ordering`).
 
 SuperLU_dist is not in the list: without a large-diagonal row permutation it meets the saddle
@@ -34,7 +36,7 @@ from bpf.core.system import MumpsOptions, MumpsSolver  # noqa: E402
 
 CSV = Path(__file__).resolve().parent / "results_other_solvers.csv"
 #: label → (PETSc solver type, options); None: bpf's MumpsSolver with these MumpsOptions
-SOLVERS = {"MUMPS LDLT (bpf)": (None, MumpsOptions()), "MUMPS LU": (None, MumpsOptions(symmetric=False)),
+SOLVERS = {"MUMPS LDLT, PORD": (None, MumpsOptions()), "MUMPS LU": (None, MumpsOptions(symmetric=False)),
            "UMFPACK": ("umfpack", {}), "UMFPACK AMD": ("umfpack", {"mat_umfpack_ordering": "AMD"}),
            "UMFPACK METIS": ("umfpack", {"mat_umfpack_ordering": "METIS"})}
 
