@@ -284,6 +284,8 @@ def test_disk_rotates_slower_in_oldroyd_b(shared):
     assert means["newtonian"] - means["oldroyd_b"] > 0.01, means
 
 
+@pytest.mark.one_rank(reason="a one-rank study of three long runs; an Oldroyd-B particle's rotation on two ranks: "
+                       "test_disk_rotates_slower_in_oldroyd_b, test_energy_identity_and_symmetry_with_particles_across_the_edge")
 def test_ellipse_half_turn_lengthens_as_wi_squared_its_first_quarter_as_wi(shared):
     """The a_s = 4 ellipse from rest across the flow, Oldroyd-B at Wi = 0.025, 0.05, 0.1 (β = 0.5).
     The mirror x → −x maps γ̇ to −γ̇ and Θ to −Θ, so the O(Wi) part of the rotation rate is odd about
@@ -339,6 +341,8 @@ def test_polymer_normal_stress_tends_to_the_second_order_fluid_limit(shared):
     assert p_bpf == pytest.approx(p_reference, rel=0.05)
 
 
+@pytest.mark.one_rank(reason="the particles' shares of the polymer stress on two ranks: "
+                       "test_polymer_normal_stress_tends_to_the_second_order_fluid_limit (the disk)")
 def test_polymer_stress_of_a_rotating_ellipse_tends_to_the_second_order_fluid_limit(shared):
     """The same limit for the a_s = 4 ellipse of the disk's area (b·a = 0.15², centred, across the
     flow at t = 0), which rotates through the samples (Θ = 0.51 … 0.97 at t = 0.6 … 1.5): M
