@@ -294,7 +294,9 @@ def test_ellipse_half_turn_lengthens_as_wi_squared_its_first_quarter_as_wi(share
     increments from Wi to 2Wi to 4Wi grow ×4 for the turn about alignment and ×2 for the first
     quarter (less the next order;
     scripts/viscoelastic_ellipse_slowing.py: 3.7–3.8 and 1.7 on nx = 32–64, Δt = 0.0125 and
-    0.00625). Differences between Wi take out what the discretisation does at Wi → 0."""
+    0.00625; here, nx = 16 and Δt = 0.025, 3.94 and 1.78). Differences between Wi take out what the
+    discretisation does at Wi → 0, but not a step that misses λ: at Δt = 0.05, twice the smallest λ,
+    the turn's ratio falls to 0.38 (both measured 2026-12-24)."""
     times = {}
     for wi in (0.025, 0.05, 0.1):
         fluid = dict(OLDROYD_B, solvent_viscosity=0.5, polymer_viscosity=0.5, relaxation_time=wi)
