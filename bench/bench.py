@@ -345,7 +345,7 @@ def main() -> None:
     if COMM.rank == 0 and results:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
         fieldnames = ["date", "machine"] + list(results[0])
-        if args.csv.exists():
+        if args.csv.exists() and args.csv.stat().st_size:  # an empty file (a killed run's) is as good as none
             with open(args.csv) as f:
                 header = f.readline().strip().split(",")
             if header != fieldnames:  # an older layout: keep it aside, start a new file
