@@ -62,20 +62,52 @@ from bpf.core.system import USER_ORDERING, MumpsOptions, field_rhs  # noqa: E402
 COMM = MPI.COMM_WORLD
 
 
-@contextmanager
-def appending(path: Path, fields: list[str], header: bool = True) -> Iterator[tuple[csv.DictWriter, object]]:
-    """A results CSV opened to append rows (the writer and its file, to flush row by row).
+class Rows:
+    """The rows a run appends to a results CSV: each one flushed as written (a crash keeps the rows
+    before it) with its line on stdout; a no-op on the ranks that do not write."""
 
-    The header goes first when the file is new or empty: a run killed before its first row leaves
-    an empty file, whose next rows would otherwise have no header. ``header=False`` on the ranks
-    that do not write."""
+    def __init__(self, writer: csv.DictWriter | None, fh=None):
+        self._writer, self._fh = writer, fh
+
+    @property
+    def fieldnames(self) -> list[str]:
+        return [] if self._writer is None else list(self._writer.fieldnames)
+
+    def write(self, row: dict, text: str | None = None) -> None:
+        if self._writer is None:
+            return
+        self._writer.writerow(row)
+        self._fh.flush()
+        if text is not None:
+            print(text, flush=True)
+
+
+@contextmanager
+def appending(path: Path, fields: list[str], write: bool = True) -> Iterator[Rows]:
+    """A results CSV opened to append rows with these fields.
+
+    The header goes first when the file is new or empty (a run killed before its first row leaves
+    an empty file). A file whose header is not ``fields`` holds an older layout: it is renamed aside
+    with a time stamp and a new file started, so that no row lands under another layout's header.
+    ``write=False`` on the ranks that do not write: nothing is opened."""
+    if not write:
+        yield Rows(None)
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists() and path.stat().st_size:
+        with path.open(newline="") as f:
+            header = next(csv.reader(f), [])
+        if header != list(fields):
+            aside = path.with_name(f"{path.stem}_{time.strftime('%Y%m%d%H%M%S')}{path.suffix}")
+            path.rename(aside)
+            print(f"{path.name} has another layout: kept as {aside.name}, a new file started", flush=True)
     new = not path.exists() or path.stat().st_size == 0
     with path.open("a", newline="") as fh:
         w = csv.DictWriter(fh, fields)
-        if new and header:
+        if new:
             w.writeheader()
             fh.flush()
-        yield w, fh
+        yield Rows(w, fh)
 
 
 def particles(n: int, major: float, minor: float, seed: int = 20051127, size: float = 1.0) -> list[dict]:
@@ -343,16 +375,9 @@ def main() -> None:
             print(f"{name:>8} superset pattern: step {off['step_s'] / on['step_s']:.2f}x faster, "
                   f"factor entries {on['factor_entries'] / off['factor_entries']:.3f}x", flush=True)
     if COMM.rank == 0 and results:
-        args.csv.parent.mkdir(parents=True, exist_ok=True)
-        fieldnames = ["date", "machine"] + list(results[0])
-        if args.csv.exists() and args.csv.stat().st_size:  # an empty file (a killed run's) is as good as none
-            with open(args.csv) as f:
-                header = f.readline().strip().split(",")
-            if header != fieldnames:  # an older layout: keep it aside, start a new file
-                args.csv.rename(args.csv.with_name(args.csv.stem + "_" + time.strftime("%Y%m%d%H%M%S") + ".csv"))
-        with appending(args.csv, fieldnames) as (w, _):
+        with appending(args.csv, ["date", "machine"] + list(results[0])) as rows:
             for r in results:
-                w.writerow({"date": time.strftime("%Y-%m-%d %H:%M"), "machine": f"{platform.node()} {platform.processor() or platform.machine()}", **r})
+                rows.write({"date": time.strftime("%Y-%m-%d %H:%M"), "machine": f"{platform.node()} {platform.processor() or platform.machine()}", **r})
         print(f"appended to {args.csv}")
 
 

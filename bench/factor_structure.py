@@ -286,13 +286,12 @@ def main() -> None:
             runs += [(f"step matrix, pivot threshold CNTL(1) = {c1:g}", A, {}, {1: c1}) for c1 in (1e-3, 1e-4, 1e-6)]
             runs += [("step matrix, user ordering ICNTL(7) = 1", A, {7: 1}, {})]
         with appending(CSV, ["date", "case", "lookahead", "matrix", "unknowns", "ordering", "factor_entries", "flops",
-                             "delayed_pivots", "residual", "fresh_s", "numeric_s", "error"]) as (w, fh):
+                             "delayed_pivots", "residual", "fresh_s", "numeric_s", "error"]) as rows:
             for label, M, icntl, cntl, *extra in runs:
                 r = factorise(M, icntl, cntl, **(extra[0] if extra else {}))
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "lookahead": args.lookahead, "matrix": label,
                        "unknowns": M.getSize()[0], **r}
-                w.writerow({k: row.get(k, "") for k in w.fieldnames})
-                fh.flush()
+                rows.write({k: row.get(k, "") for k in rows.fieldnames})
                 if r["error"]:
                     print(f"{name} {label:48s} failed: {r['error']}", flush=True)
                 else:

@@ -138,7 +138,7 @@ def main() -> None:
         raise SystemExit("ldlt_user_ordering.py is serial")
     lib = dmumps(COMM)  # bpf's cffi module of dmumps_c (bpf.core.mumps)
     with appending(CSV, ["date", "case", "matrix", "ordering", "unknowns", "metis_s", "analysis_s", "numeric_s",
-                         "flops", "factor_entries", "delayed_pivots", "ordering_used", "residual", "error"]) as (w, fh):
+                         "flops", "factor_entries", "delayed_pivots", "ordering_used", "residual", "error"]) as rows:
         for name in args.only:
             _, A, fields, plain = first_step(name)
             step = as_scipy(A)  # its explicit zeros kept: the pattern is the superset's, as bpf's solver sees it
@@ -170,8 +170,7 @@ def main() -> None:
                 r = measure(lib, S, ordering, None if order is None else bpf_ordering.perm_in(order))
                 row = {"date": time.strftime("%Y-%m-%d"), "case": name, "matrix": label, "ordering": how,
                        "unknowns": S.shape[0], "metis_s": secs, **r}
-                w.writerow({k: row.get(k, "") for k in w.fieldnames})
-                fh.flush()
+                rows.write({k: row.get(k, "") for k in rows.fieldnames})
                 if r["error"]:
                     print(f"{name} {label:21s} {how:52s} failed: {r['error']}", flush=True)
                 else:

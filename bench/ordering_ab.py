@@ -22,7 +22,6 @@ Run:  docker/run python3 bench/ordering_ab.py [--only ten64 ten128] [--steps 20]
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -84,14 +83,6 @@ def step_in_turn(sims: list[Simulation], steps: int, between=None) -> tuple[list
     return times, sigma, tm, analyses
 
 
-def record(w: csv.DictWriter, fh, row: dict, text: str) -> None:
-    """One CSV row (flushed: a crash keeps the rows before) and its line on stdout, from rank 0."""
-    if COMM.rank == 0:
-        w.writerow(row)
-        fh.flush()
-        print(text, flush=True)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", nargs="*", default=["ten64", "ten128"])
@@ -108,7 +99,7 @@ def main() -> None:
     blas, gflops = describe(loaded_blas()), dgemm_gflops()
     with bench.appending(CSV, ["date", "case", "ranks", "ordering", "steps", "step_s", "factorisation_s", "analysis_s",
                                "factor_entries", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"],
-                         header=COMM.rank == 0) as (w, fh):
+                         write=COMM.rank == 0) as rows:
         for name in args.only:
             nx, parts, size = configurations()[name]()
             sims = []
@@ -133,10 +124,10 @@ def main() -> None:
                        "analysis_s": float(np.mean([t["analysis"] for t in tm[i]])),
                        "factor_entries": int(tm[i][-1]["factor_entries"]), "ratio_to_first": means[i] / means[0],
                        "max_sigma_xy_difference": diff, "dgemm_gflops": gflops}
-                record(w, fh, row, f"{name:>7} ranks={COMM.size} {ordering:>12}: step={row['step_s']:.3f}s "
-                       f"factor={row['factorisation_s']:.3f}s analysis={row['analysis_s']:.3f}s "
-                       f"entries={row['factor_entries'] / 1e6:.2f}M ratio={row['ratio_to_first']:.3f} "
-                       f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f}, {blas})")
+                rows.write(row, f"{name:>7} ranks={COMM.size} {ordering:>12}: step={row['step_s']:.3f}s "
+                           f"factor={row['factorisation_s']:.3f}s analysis={row['analysis_s']:.3f}s "
+                           f"entries={row['factor_entries'] / 1e6:.2f}M ratio={row['ratio_to_first']:.3f} "
+                           f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f}, {blas})")
             if plain:
                 interleaved(name, args.orderings, times, tm, plain, gflops)
             assert diff < 1e-9, f"the orderings' ⟨σ_xy⟩ differ by {diff:.2e}"
@@ -150,7 +141,7 @@ def interleaved(name: str, orderings: list[str], times: list[list[float]], tm: l
     for ref in plain:
         fields += [f"plain_{ref}_s", f"plain_{ref}_spread_s", f"step_over_plain_{ref}", f"median_round_ratio_{ref}"]
     fields.append("dgemm_gflops")
-    with bench.appending(PLAIN_CSV, fields) as (w, fh):
+    with bench.appending(PLAIN_CSV, fields) as rows:
         for i, ordering in enumerate(orderings):
             step_s = np.array(times[i])
             row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "ordering": ordering, "steps": len(step_s),
@@ -164,7 +155,7 @@ def interleaved(name: str, orderings: list[str], times: list[list[float]], tm: l
                             f"median_round_ratio_{ref}": float(np.median(step_s / seconds))})
                 text.append(f"plain {ref} {seconds.mean():.3f}s (±{np.ptp(seconds) / 2:.3f}) "
                             f"step/plain {row[f'step_over_plain_{ref}']:.2f} (rounds' median {row[f'median_round_ratio_{ref}']:.2f})")
-            record(w, fh, row, f"{name:>7} {ordering:>12}: step={row['step_s']:.3f}s; " + "; ".join(text))
+            rows.write(row, f"{name:>7} {ordering:>12}: step={row['step_s']:.3f}s; " + "; ".join(text))
 
 
 if __name__ == "__main__":

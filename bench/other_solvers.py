@@ -89,17 +89,15 @@ def main() -> None:
     args = ap.parse_args()
     if COMM.size > 1:
         raise SystemExit("other_solvers.py is serial (the plain reference is assembled on one process)")
-    with appending(CSV, ["date", "case", "matrix", "unknowns", "solver", "fresh_s", "numeric_s", "residual"]) as (w, fh):
+    with appending(CSV, ["date", "case", "matrix", "unknowns", "solver", "fresh_s", "numeric_s", "residual"]) as rows:
         for name in args.only:
             _, step, _, plain = first_step(name)
             for label, (solver, options) in SOLVERS.items():
                 for matrix, M in (("plain periodic", plain), ("step", step)):
                     row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "matrix": matrix,
                            "unknowns": M.getSize()[0], "solver": label, **timed(M, solver, options)}
-                    w.writerow(row)
-                    fh.flush()
-                    print(f"{name} {label:18s} {matrix:15s} fresh {row['fresh_s']:7.3f} s  numeric {row['numeric_s']:7.3f} s"
-                          f"  residual {row['residual']:.1e}", flush=True)
+                    rows.write(row, f"{name} {label:18s} {matrix:15s} fresh {row['fresh_s']:7.3f} s  numeric {row['numeric_s']:7.3f} s"
+                               f"  residual {row['residual']:.1e}")
     print(f"appended to {CSV}")
 
 

@@ -29,7 +29,7 @@ from petsc4py import PETSc
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402
 from bench import COMM, case, configurations  # noqa: E402
-from ordering_ab import record, step_in_turn  # noqa: E402
+from ordering_ab import step_in_turn  # noqa: E402
 
 from bpf.app.blas import dgemm_gflops  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402
@@ -65,7 +65,7 @@ def main() -> None:
     gflops = dgemm_gflops()
     with bench.appending(CSV, ["date", "case", "ranks", "dt", "variant", "steps", "step_s", "factorisation_s", "factor_entries",
                                "analyses", "ratio_to_first", "max_sigma_xy_difference", "dgemm_gflops"],
-                         header=COMM.rank == 0) as (w, fh):
+                         write=COMM.rank == 0) as rows:
         for name in args.only:
             nx, parts, size = configurations()[name]()
             sims = []
@@ -86,10 +86,10 @@ def main() -> None:
                        "factor_entries": float(np.mean([t["factor_entries"] for t in tm[i]])),
                        "analyses": analyses[i], "ratio_to_first": float(np.mean(times[i]) / np.mean(times[0])),
                        "max_sigma_xy_difference": diff, "dgemm_gflops": gflops}
-                record(w, fh, row, f"{name:>7} dt={args.dt:g} {label:>10}: step={row['step_s']:.3f}s "
-                       f"ratio={row['ratio_to_first']:.3f} factor={row['factorisation_s']:.3f}s "
-                       f"entries={row['factor_entries'] / 1e6:.2f}M analyses={analyses[i]}/{args.steps} "
-                       f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f})")
+                rows.write(row, f"{name:>7} dt={args.dt:g} {label:>10}: step={row['step_s']:.3f}s "
+                           f"ratio={row['ratio_to_first']:.3f} factor={row['factorisation_s']:.3f}s "
+                           f"entries={row['factor_entries'] / 1e6:.2f}M analyses={analyses[i]}/{args.steps} "
+                           f"|Δσ_xy|/σ_xy≤{diff:.1e} (dgemm {gflops:.0f})")
                 assert diff < 1e-9, f"{label}: ⟨σ_xy⟩ differs from {variants[0][0]}'s by {diff:.2e}"
 
 

@@ -102,8 +102,9 @@ def main() -> None:
         print(rows[-1], flush=True)
         for obj in (direct, ksp, x, xd):
             obj.destroy()
-    with appending(CSV, list(rows[0])) as (w, _):
-        w.writerows(rows)
+    with appending(CSV, list(rows[0])) as csv_rows:
+        for row in rows:
+            csv_rows.write(row)
     print(f"appended to {CSV}")
 
 
