@@ -13,6 +13,7 @@ from mpi4py import MPI
 import numpy as np
 import ufl
 from dolfinx import fem, io
+import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 
 from bpf.fluids.base import shear_rate, strain_rate
 

@@ -212,6 +212,7 @@ def shear_rate_field(run: Run, step: int, resolution: int = 200):
 
     from dolfinx import fem
 
+    import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
     from bpf.fluids.base import shear_rate, strain_rate
     from bpf.app.simulation import Particles
     from bpf.core.problem import FrameProblem

@@ -28,6 +28,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix
+import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from petsc4py import PETSc
 
 from bpf.constraints.projection import ProjectionContinuity

@@ -13,6 +13,7 @@ import basix.ufl
 import ufl
 from dolfinx import fem
 from dolfinx.mesh import Mesh
+import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 
 from bpf.fluids import Fluid, Newtonian
 from bpf.fluids.base import strain_rate

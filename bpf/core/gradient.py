@@ -28,6 +28,7 @@ import scipy.sparse as sp
 import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
+import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from petsc4py import PETSc
 
 from bpf.core.blocks import gather_side, periodic_pair, petsc_aij, space_layout

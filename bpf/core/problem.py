@@ -22,6 +22,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 from dolfinx.fem.petsc import assemble_matrix, assemble_vector
+import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from petsc4py import PETSc
 
 from bpf.core.blocks import assemble_owned, petsc_aij, space_layout, transpose, zero_diagonal

@@ -278,6 +278,8 @@ class TaylorHood:
         import dolfinx.fem.petsc  # noqa: F401
         import dolfinx.mesh as dmesh
 
+        import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
+
         cel = basix.ufl.element("Lagrange", "triangle", 2, shape=(2,))
         self.mesh = msh = dmesh.create_mesh(MPI.COMM_SELF, cells, x, ufl.Mesh(cel))
         self.V = fem.functionspace(msh, ("Lagrange", 2, (2,)))

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import ufl
 from dolfinx import fem
+import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from mpi4py import MPI
 
 __all__ = ["convected_strain_rate", "sample_time", "particle_shares"]
