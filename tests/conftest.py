@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from mpi4py import MPI
@@ -10,6 +11,8 @@ import numpy as np
 import pytest
 import ufl
 from dolfinx import fem
+
+import bpf.core.jit  # noqa: F401  (pytest's workers compile the tests' own forms side by side)
 
 COMM = MPI.COMM_WORLD
 
@@ -27,17 +30,35 @@ def shared(tmp_path) -> Path:
     return Path(COMM.bcast(str(tmp_path)))
 
 
+#: the longest test (the physics suite again on two ranks): pytest-xdist's workers start it first
+LONGEST = "test_mpi.py::test_physics_suite_on_two_ranks"
+
+
 def pytest_configure(config):
-    """Under mpirun every rank gets its own temporary base folder."""
+    """Under mpirun every rank gets its own temporary base folder. On a pytest-xdist worker
+    (``-n auto``) the worker and the processes it starts get their share of the cores as BLAS
+    threads, as bpf's side-by-side runs do (bpf.app.batch), unless the caller set a thread count."""
     if COMM.size > 1 and not config.option.basetemp:
         import tempfile
 
         config.option.basetemp = tempfile.mkdtemp(prefix=f"bpf-rank{COMM.rank}-")
+    workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if workers and not (os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS")):
+        from bpf.app.batch import available_cores
+        from bpf.app.blas import set_openblas_threads
+
+        threads = max(1, available_cores() // int(workers))
+        os.environ.update(OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads))
+        set_openblas_threads(threads)  # numpy came first: the variables no longer act in this process
 
 
 def pytest_collection_modifyitems(config, items):
-    """Under mpirun, skip the tests marked ``serial_only`` (they start mpirun themselves) and those
-    marked ``one_rank``, whose two-rank code paths cheaper tests run (the marker's reason names them)."""
+    """On pytest-xdist's workers the longest test goes first, so that no worker waits for it at
+    the end. Under mpirun, skip the tests marked ``serial_only`` (they start mpirun themselves) and
+    those marked ``one_rank``, whose two-rank code paths cheaper tests run (the marker's reason
+    names them)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        items.sort(key=lambda item: not item.nodeid.endswith(LONGEST))  # stable: the rest keep their order
     if COMM.size == 1:
         return
     for item in items:
