@@ -103,10 +103,49 @@ def test_cli_same_answers_on_one_and_two_ranks(tmp_path, fluid):
         assert (s[key] is None and p[key] is None) or p[key] == pytest.approx(s[key], rel=1e-6, abs=1e-10), key
 
 
-def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
-    """mpirun forwards SIGTERM (and turns Ctrl-C into SIGTERM) to every rank: the ranks agree to
-    stop after the same step, the series are intact, and a restart on two ranks reproduces the
-    uninterrupted run."""
+def _restart_reproduces(full: Path, out: Path) -> None:
+    """``--restart out`` on two ranks ends with the uninterrupted run's series."""
+    resumed = mpirun("-m", "bpf", "run", "--restart", str(out), "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    assert not (out / "stopped.txt").exists()
+    for name in ("bulk.csv", "particles.csv"):
+        a, b = _series(full / name), _series(out / name)
+        assert a.shape == b.shape
+        # as tests/test_runs.py: a restart re-analyses at other steps, so the solves differ by
+        # round-off; what vanishes (N1, the energy residual) agrees in absolute terms
+        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-10, equal_nan=True)  # (NaN: c_min_eigenvalue)
+        assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5] - b[bad][:5], b[bad][:5])
+
+
+def test_sigusr1_to_mpirun_stops_every_rank_after_the_same_step_and_restarts_exactly(tmp_path):
+    """mpirun forwards SIGUSR1 to every rank and lets the job go on: the ranks agree to stop after
+    the same step, write a checkpoint there and the reason, and a restart on two ranks reproduces
+    the uninterrupted run."""
+    import signal
+
+    from test_runs import CASE, interrupt
+
+    case = tmp_path / "case.toml"
+    case.write_text(CASE)
+    full = mpirun("-m", "bpf", "run", str(case), "--out", str(tmp_path / "full"), "--quiet")
+    assert full.returncode == 0, full.stderr
+    out = tmp_path / "cut"
+    returncode, err = interrupt(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
+                                 "--quiet"], out, signal.SIGUSR1, cwd=HERE)
+    assert returncode != 0 and "Traceback" not in err, err[-3000:]
+    reason = (out / "stopped.txt").read_text()  # the launcher may not relay the ranks' last message
+    assert "stopped by SIGUSR1" in reason and "--restart" in reason
+    cut = _series(out / "bulk.csv")
+    assert 10 < len(cut) < 81
+    assert int(np.load(out / "checkpoint.npz")["step"]) == len(cut)  # written at the stop, not the last multiple
+    _restart_reproduces(tmp_path / "full", out)
+
+
+def test_sigterm_to_mpirun_ends_the_ranks_but_what_they_wrote_restarts_exactly(tmp_path):
+    """On SIGTERM (and Ctrl-C) Open MPI's mpirun ends its ranks within about 0.2 s, often in the
+    middle of a step: then no stop is agreed and no checkpoint is written at the stop. What the
+    ranks wrote stays usable: the rows up to the last finished step and the last periodic
+    checkpoint, from which a restart reproduces the uninterrupted run."""
     import signal
 
     from test_runs import CASE, interrupt
@@ -119,21 +158,10 @@ def test_sigterm_to_mpirun_flushes_checkpoints_and_restarts_exactly(tmp_path):
     returncode, err = interrupt(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
                                  "--quiet"], out, signal.SIGTERM, cwd=HERE)
     assert returncode != 0 and "Traceback" not in err, err[-3000:]
-    reason = (out / "stopped.txt").read_text()  # the launcher may not relay the ranks' last message
-    assert "stopped by SIGTERM" in reason and "--restart" in reason
     cut = _series(out / "bulk.csv")
     assert 10 < len(cut) < 81
-    assert int(np.load(out / "checkpoint.npz")["step"]) == len(cut)  # written at the stop, not the last multiple
-    resumed = mpirun("-m", "bpf", "run", "--restart", str(out), "--quiet")
-    assert resumed.returncode == 0, resumed.stderr
-    assert not (out / "stopped.txt").exists()
-    for name in ("bulk.csv", "particles.csv"):
-        a, b = _series(tmp_path / "full" / name), _series(out / name)
-        assert a.shape == b.shape
-        # as tests/test_runs.py: a restart re-analyses at other steps, so the solves differ by
-        # round-off; what vanishes (N1, the energy residual) agrees in absolute terms
-        bad = ~np.isclose(a, b, rtol=1e-10, atol=1e-10, equal_nan=True)  # (NaN: c_min_eigenvalue)
-        assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5] - b[bad][:5], b[bad][:5])
+    assert int(np.load(out / "checkpoint.npz")["step"]) <= len(cut)
+    _restart_reproduces(tmp_path / "full", out)
 
 
 def test_viscoelastic_restart_on_another_number_of_ranks(tmp_path):

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bpf.app.plot import plot_sweep
@@ -246,3 +247,27 @@ def test_a_sweep_over_placement_seeds(tmp_path):
         assert len(first[name]) == 4
     assert first["seed=1"] != first["seed=2"]  # one configuration each
     assert rows["seed=1"]["relative_viscosity"] != rows["seed=2"]["relative_viscosity"]
+
+
+def test_an_interrupted_sweep_on_ranks_stops_its_mpirun_runs_after_a_step(tmp_path):
+    """The sweep passes its SIGTERM on to an mpirun run as SIGUSR1, which mpirun forwards to the
+    ranks (SIGTERM would make it end them before their step is done): the run stops after a step
+    and says so in its row, with a checkpoint at the stop."""
+    case = tmp_path / "disk.toml"
+    case.write_text(DISK.replace("t_end = 0.1", "t_end = 20.0"))
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "bpf", "sweep", str(case), "--vary", "particle.0.theta", "0",
+                             "--out", str(out), "--workers", "1", "--ranks", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bulk = out / "theta=0" / "bulk.csv"
+    deadline = time.monotonic() + 120
+    while not (bulk.exists() and bulk.read_text().count("\n") > 5):
+        assert time.monotonic() < deadline and proc.poll() is None, "the run did not start"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "interrupted" in err, err
+    status = table(out / "sweep.csv")["theta=0"]["status"]
+    assert status.startswith("stopped") and "SIGUSR1" in status, status
+    rows = bulk.read_text().splitlines()[1:]
+    assert int(np.load(out / "theta=0" / "checkpoint.npz")["step"]) == len(rows)  # at the stop

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import os
+import signal
 import subprocess
 import tomllib
 import sys
@@ -60,10 +61,12 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
         _run_queue(queue, running, codes, total, start, root, workers, mpi_ranks, env)
     except BaseException:
         # interrupted (Ctrl-C, SIGTERM turned into an exception by the caller): the runs still going
-        # stop as on a signal of their own, with their series flushed and a checkpoint written
+        # stop as on a signal of their own, with their series flushed and a checkpoint written;
+        # mpirun gets SIGUSR1, which it forwards to its ranks, where SIGTERM would make it end them
+        # before their step is done (bpf.app.simulation.StopSignals)
         for proc, _ in running.values():
             if proc.poll() is None:
-                proc.terminate()
+                proc.send_signal(signal.SIGUSR1 if mpi_ranks > 1 else signal.SIGTERM)
         for proc, _ in running.values():
             proc.wait()
         raise

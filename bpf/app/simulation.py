@@ -489,7 +489,7 @@ class Simulation:
 
         A checkpoint (particle state and AB2 history before the solve of step k) is written every
         ``output.checkpoint_every`` steps, and always when the run stops early (solver failure,
-        overlap, SIGINT/SIGTERM): ``restart=True`` continues from it and reproduces the
+        overlap, SIGINT/SIGTERM/SIGUSR1): ``restart=True`` continues from it and reproduces the
         uninterrupted series. With ``[time] adaptive`` the steps vary and K is known at the end.
         """
         comm, frame = self.comm, self.frame
@@ -681,13 +681,22 @@ class Interrupted(RuntimeError):
     """The run was stopped by a signal; outputs are flushed and a checkpoint is written."""
 
 
+#: the signals that stop a run after its current step, with a checkpoint at the stop
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)
+
+
 class StopSignals:
-    """Turns SIGINT/SIGTERM into a request checked between steps (all ranks agree on it)."""
+    """Turns SIGINT/SIGTERM/SIGUSR1 into a request checked between steps (all ranks agree on it).
+
+    SIGUSR1 is the one to send to ``mpirun``: Open MPI 5 forwards it to every rank and lets the
+    job go on, whereas on SIGINT or SIGTERM it ends the ranks within about 0.2 s (measured
+    2026-12-24), before a step of a real run is done (``kill -USR1 <mpirun's pid>``; Slurm:
+    ``scancel --signal=USR1``)."""
 
     def __enter__(self) -> "StopSignals":
         self.name: str | None = None
         self._old = {}
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             try:
                 self._old[sig] = signal.signal(sig, self._handle)
             except ValueError:  # not the main thread
