@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -117,28 +118,33 @@ def _restart_reproduces(full: Path, out: Path) -> None:
         assert not bad.any(), (name, np.argwhere(bad)[:5], a[bad][:5] - b[bad][:5], b[bad][:5])
 
 
-def test_sigusr1_to_mpirun_stops_every_rank_after_the_same_step_and_restarts_exactly(tmp_path):
-    """mpirun forwards SIGUSR1 to every rank and lets the job go on: the ranks agree to stop after
-    the same step, write a checkpoint there and the reason, and a restart on two ranks reproduces
-    the uninterrupted run."""
-    import signal
-
+def _cut_on_two_ranks(tmp_path: Path, sig: signal.Signals) -> tuple[Path, Path, int]:
+    """The test case run whole on two ranks, and again with ``sig`` sent to its mpirun once rows
+    are on disk: (the whole run's folder, the cut run's folder, the cut run's rows)."""
     from test_runs import CASE, interrupt
 
     case = tmp_path / "case.toml"
     case.write_text(CASE)
-    full = mpirun("-m", "bpf", "run", str(case), "--out", str(tmp_path / "full"), "--quiet")
-    assert full.returncode == 0, full.stderr
-    out = tmp_path / "cut"
+    full, out = tmp_path / "full", tmp_path / "cut"
+    whole = mpirun("-m", "bpf", "run", str(case), "--out", str(full), "--quiet")
+    assert whole.returncode == 0, whole.stderr
     returncode, err = interrupt(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
-                                 "--quiet"], out, signal.SIGUSR1, cwd=HERE)
+                                 "--quiet"], out, sig, cwd=HERE)
     assert returncode != 0 and "Traceback" not in err, err[-3000:]
+    rows = len(_series(out / "bulk.csv"))
+    assert 10 < rows < 81
+    return full, out, rows
+
+
+def test_sigusr1_to_mpirun_stops_every_rank_after_the_same_step_and_restarts_exactly(tmp_path):
+    """mpirun forwards SIGUSR1 to every rank and lets the job go on: the ranks agree to stop after
+    the same step, write a checkpoint there and the reason, and a restart on two ranks reproduces
+    the uninterrupted run."""
+    full, out, rows = _cut_on_two_ranks(tmp_path, signal.SIGUSR1)
     reason = (out / "stopped.txt").read_text()  # the launcher may not relay the ranks' last message
     assert "stopped by SIGUSR1" in reason and "--restart" in reason
-    cut = _series(out / "bulk.csv")
-    assert 10 < len(cut) < 81
-    assert int(np.load(out / "checkpoint.npz")["step"]) == len(cut)  # written at the stop, not the last multiple
-    _restart_reproduces(tmp_path / "full", out)
+    assert int(np.load(out / "checkpoint.npz")["step"]) == rows  # written at the stop, not the last multiple
+    _restart_reproduces(full, out)
 
 
 def test_sigterm_to_mpirun_ends_the_ranks_but_what_they_wrote_restarts_exactly(tmp_path):
@@ -146,22 +152,9 @@ def test_sigterm_to_mpirun_ends_the_ranks_but_what_they_wrote_restarts_exactly(t
     middle of a step: then no stop is agreed and no checkpoint is written at the stop. What the
     ranks wrote stays usable: the rows up to the last finished step and the last periodic
     checkpoint, from which a restart reproduces the uninterrupted run."""
-    import signal
-
-    from test_runs import CASE, interrupt
-
-    case = tmp_path / "case.toml"
-    case.write_text(CASE)
-    full = mpirun("-m", "bpf", "run", str(case), "--out", str(tmp_path / "full"), "--quiet")
-    assert full.returncode == 0, full.stderr
-    out = tmp_path / "cut"
-    returncode, err = interrupt(["mpirun", "-n", "2", sys.executable, "-m", "bpf", "run", str(case), "--out", str(out),
-                                 "--quiet"], out, signal.SIGTERM, cwd=HERE)
-    assert returncode != 0 and "Traceback" not in err, err[-3000:]
-    cut = _series(out / "bulk.csv")
-    assert 10 < len(cut) < 81
-    assert int(np.load(out / "checkpoint.npz")["step"]) <= len(cut)
-    _restart_reproduces(tmp_path / "full", out)
+    full, out, rows = _cut_on_two_ranks(tmp_path, signal.SIGTERM)
+    assert int(np.load(out / "checkpoint.npz")["step"]) <= rows
+    _restart_reproduces(full, out)
 
 
 def test_viscoelastic_restart_on_another_number_of_ranks(tmp_path):

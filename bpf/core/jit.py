@@ -12,7 +12,7 @@ above that. It stays the lowest-priority default: an explicit ``jit_options`` an
 The price: a compile killed half way leaves its ``.c`` file in the cache, and the next run waits
 ``WAIT_S`` for it before FFCx's error names the file to delete.
 
-Every bpf module that compiles a form or an expression imports this one (tests/test_api.py checks).
+Every bpf module that compiles a form or an expression imports this one (tests/test_jit.py checks).
 """
 
 from __future__ import annotations
