@@ -44,10 +44,10 @@ def pytest_configure(config):
         config.option.basetemp = tempfile.mkdtemp(prefix=f"bpf-rank{COMM.rank}-")
     workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if workers and not (os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS")):
-        from bpf.app.batch import available_cores
+        from bpf.app.batch import thread_share
         from bpf.app.blas import set_openblas_threads
 
-        threads = max(1, available_cores() // int(workers))
+        threads = thread_share(int(workers))
         os.environ.update(OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads))
         set_openblas_threads(threads)  # numpy came first: the variables no longer act in this process
 

@@ -61,3 +61,22 @@ def test_one_blas_thread_per_rank_even_when_numpy_came_first():
     assert r.returncode == 0, r.stderr[-2000:]
     lines = [ast.literal_eval(line) for line in r.stdout.split("\n") if line.startswith("[")]
     assert len(lines) == 2 and all(line and set(line) == {1} for line in lines), r.stdout
+
+
+def test_thread_share_divides_the_cores_unless_the_caller_chose(monkeypatch):
+    """The side-by-side runs' and pytest-xdist workers' BLAS threads (bpf.app.batch.thread_share):
+    an equal share of this process's cores, at least one; the caller's count wins, OPENBLAS's first."""
+    from bpf.app.batch import available_cores, thread_share
+
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    cores = available_cores()
+    assert thread_share(1) == cores and thread_share(2) == max(1, cores // 2)
+    assert thread_share(2 * cores + 1) == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "5")
+    assert thread_share(1) == 5
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "3")
+    assert thread_share(64) == 3
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "many")
+    with pytest.raises(ValueError, match="'many' is not a thread count"):
+        thread_share(1)

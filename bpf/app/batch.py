@@ -52,8 +52,7 @@ def run_cases(cases: dict[str, dict], root: Path, workers: int = 2, mpi_ranks: i
     queue.sort(key=lambda item: order.index(item[0]))
     # the cores shared out (one BLAS thread per process when the runs × ranks fill the machine),
     # unless the caller set a thread count: the study scripts set one, to repeat their runs exactly
-    threads = (os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS")
-               or str(max(1, available_cores() // (max(1, min(workers, len(queue))) * mpi_ranks))))
+    threads = str(thread_share(max(1, min(workers, len(queue))) * mpi_ranks))
     env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads)
     running: dict[str, tuple[subprocess.Popen, float]] = {}
     total, start = len(queue) + len(codes), time.monotonic()
@@ -102,6 +101,19 @@ def available_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def thread_share(processes: int) -> int:
+    """BLAS threads for each of ``processes`` processes side by side: the caller's
+    OPENBLAS_NUM_THREADS (else OMP_NUM_THREADS) when set, else an equal share of the cores, at
+    least one (the side-by-side runs here, pytest-xdist's workers in tests/conftest.py)."""
+    chosen = os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS")
+    if chosen:
+        try:
+            return max(1, int(chosen))
+        except ValueError:
+            raise ValueError(f"OPENBLAS_NUM_THREADS/OMP_NUM_THREADS = {chosen!r} is not a thread count") from None
+    return max(1, available_cores() // max(1, processes))
 
 
 def makespan(costs: list[float], workers: int) -> float:
