@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -249,22 +250,28 @@ def test_a_sweep_over_placement_seeds(tmp_path):
     assert rows["seed=1"]["relative_viscosity"] != rows["seed=2"]["relative_viscosity"]
 
 
-def test_an_interrupted_sweep_on_ranks_stops_its_mpirun_runs_after_a_step(tmp_path):
-    """The sweep passes its SIGTERM on to an mpirun run as SIGUSR1, which mpirun forwards to the
-    ranks (SIGTERM would make it end them before their step is done): the run stops after a step
-    and says so in its row, with a checkpoint at the stop."""
+@pytest.mark.parametrize("ctrl_c", [False, True])
+def test_an_interrupted_sweep_on_ranks_stops_its_mpirun_runs_after_a_step(tmp_path, ctrl_c):
+    """The sweep passes its SIGTERM, or a terminal's Ctrl-C (SIGINT to its whole process group),
+    on to an mpirun run as SIGUSR1, which mpirun forwards to the ranks (on SIGTERM or SIGINT it
+    would end them before their step is done): the run stops after a step and says so in its row,
+    with a checkpoint at the stop. The Ctrl-C case needs mpirun out of the sweep's process group;
+    in it, mpirun gets the SIGINT first and passes SIGTERM to the ranks (the row then says SIGTERM)."""
     case = tmp_path / "disk.toml"
     case.write_text(DISK.replace("t_end = 0.1", "t_end = 20.0"))
     out = tmp_path / "sweep"
     proc = subprocess.Popen([sys.executable, "-m", "bpf", "sweep", str(case), "--vary", "particle.0.theta", "0",
                              "--out", str(out), "--workers", "1", "--ranks", "2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=ctrl_c)
     bulk = out / "theta=0" / "bulk.csv"
     deadline = time.monotonic() + 120
     while not (bulk.exists() and bulk.read_text().count("\n") > 5):
         assert time.monotonic() < deadline and proc.poll() is None, "the run did not start"
         time.sleep(0.2)
-    proc.send_signal(signal.SIGTERM)
+    if ctrl_c:
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the sweep leads its own group here
+    else:
+        proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "interrupted" in err, err
     status = table(out / "sweep.csv")["theta=0"]["status"]

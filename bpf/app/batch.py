@@ -82,7 +82,10 @@ def _run_queue(queue, running, codes, total, start, root, workers, mpi_ranks, en
             if mpi_ranks > 1:
                 cmd = ["mpirun", "-n", str(mpi_ranks)] + cmd
             log = open(folder / "run.log", "a" if resume else "w")
-            running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), time.monotonic())
+            # mpirun in a session of its own: a terminal's Ctrl-C (SIGINT to the foreground process
+            # group) reaches only this process, which passes it on as SIGUSR1 (run_cases)
+            running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                              start_new_session=mpi_ranks > 1), time.monotonic())
             how = "continued from its checkpoint" if resume else "started"
             print(f"[{len(codes) + len(running)}/{total}] {how} {name}", flush=True)
         time.sleep(0.5)
