@@ -314,7 +314,9 @@ def separations(Q1: np.ndarray, Q2: np.ndarray, d: np.ndarray, aspect: float) ->
             hi = np.where(gx <= 0.0, x, hi)
             with np.errstate(divide="ignore", invalid="ignore"):
                 newton = x - gx / gpx
-            ok = (gpx < 0.0) & (newton > lo) & (newton < hi)
+            # closed bounds: at the root the Newton step rounds to x, which is then lo or hi, and
+            # must be kept, not replaced by the midpoint (that restarted a converged pair)
+            ok = (gpx < 0.0) & (newton >= lo) & (newton <= hi)
             x_new = np.where(ok, newton, 0.5 * (lo + hi))
             if np.all(np.abs(x_new - x) <= 1e-15 * _TWO_PI):
                 x = x_new
