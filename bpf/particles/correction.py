@@ -76,29 +76,53 @@ def wall_offset(points: np.ndarray, normals: np.ndarray, cell: tuple[float, floa
     return normals[:, 0] ** 2 * hx * qx * (1 - 3 * qx) + normals[:, 1] ** 2 * hy * qy * (1 - 3 * qy)
 
 
+def wall_offset_slope(points: np.ndarray, normals: np.ndarray, cell: tuple[float, float]) -> np.ndarray:
+    """n·∇δ of :func:`wall_offset` along each point's own normal: Σ n_i³ (1 − 6q_i)(1 − 2s_i), in [−1, 1]."""
+    hx, hy = cell
+    sx, sy = np.mod(points[:, 0] / hx, 1.0), np.mod(points[:, 1] / hy, 1.0)
+    qx, qy = sx * (1 - sx), sy * (1 - sy)
+    return normals[:, 0] ** 3 * (1 - 6 * qx) * (1 - 2 * sx) + normals[:, 1] ** 3 * (1 - 6 * qy) * (1 - 2 * sy)
+
+
 def corrected_points(boundary: np.ndarray, normals: np.ndarray, cell: tuple[float, float],
-                     to_frame: Callable[[np.ndarray], np.ndarray], iterations: int = 24) -> np.ndarray:
+                     to_frame: Callable[[np.ndarray], np.ndarray], tolerance: float = 1e-12,
+                     iterations: int = 100) -> np.ndarray:
     """Collocation points x' = x − d n whose effective wall is the boundary point x: d = δ(x̂').
 
     ``boundary`` (M, 2) are physical boundary points, ``to_frame`` maps physical points into the
     frame (the Lees–Edwards map: element positions are those of the mapped points). The residual
-    r(d) = d − δ(x − d n) is non-decreasing in d (|∂δ/∂n| ≤ |n_x|³ + |n_y|³ ≤ 1), negative at d = 0
-    and positive at d = h/12, so bisection brackets the root (to 2⁻²⁴ h/12) and a last secant
-    step on the bracket, where r is linear to O(2⁻⁴⁸ h), lands on it to round-off.
+    r(d) = d − δ(x − d n) is non-decreasing in d (r' = 1 + n·∇δ, |n·∇δ| ≤ |n_x|³ + |n_y|³ ≤ 1),
+    negative at d = 0 and positive at d = h/12, so the root stays bracketed: Newton from
+    d = δ(x), kept inside the bracket (else its midpoint), converges quadratically where r is
+    smooth. A point stops after the Newton step from a residual |r| ≤ ``tolerance`` × h/12 (above
+    the round-off of δ's mod on fine meshes, 3e-13 at nx = 128) or, where r jumps (δ's elements
+    move by the shift across the sliding edge), when its bracket is below 1e-9 × h/12.
     """
-    def residual(d: np.ndarray) -> np.ndarray:
-        return d - wall_offset(to_frame(boundary - d[:, None] * normals), normals, cell)
+    top = max(cell) / 12.0
 
-    lo = np.zeros(len(boundary))
-    hi = np.full(len(boundary), max(cell) / 12.0)
+    def residual(d: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = to_frame(boundary[at] - d[:, None] * normals[at])
+        return d - wall_offset(x, normals[at], cell), 1.0 + wall_offset_slope(x, normals[at], cell)
+
+    active = np.arange(len(boundary))
+    lo, hi = np.zeros(len(boundary)), np.full(len(boundary), top)
+    d = np.clip(wall_offset(to_frame(boundary), normals, cell), 0.0, top)  # d = −r(0), the first guess
     for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        above = residual(mid) > 0
-        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-    r_lo, r_hi = residual(lo), residual(hi)
-    span = r_hi - r_lo
-    safe = np.where(span > 0, span, 1.0)
-    d = np.where(span > 0, lo - r_lo * (hi - lo) / safe, 0.5 * (lo + hi))
+        if not active.size:
+            break
+        x = d[active]
+        r, slope = residual(x, active)
+        up = r > 0.0
+        hi[active] = np.where(up, x, hi[active])
+        lo[active] = np.where(up, lo[active], x)
+        a, b = lo[active], hi[active]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = x - r / slope
+        ok = (slope > 0.0) & (newton >= a) & (newton <= b)
+        done = (np.abs(r) <= tolerance * top) | (b - a <= 1e-9 * top)
+        # a converged point still takes its last Newton step (error ~ r², to round-off), unevaluated
+        d[active] = np.where(ok, newton, np.where(done, x, 0.5 * (a + b)))
+        active = active[~done]
     return boundary - d[:, None] * normals
 
 
