@@ -9,7 +9,7 @@ import pytest
 from conftest import COMM
 
 from bpf.app.case import CaseError, validate
-from bpf.particles.correction import corrected_points, wall_offset
+from bpf.particles.correction import corrected_points, wall_offset, wall_offset_slope
 from bpf.core.frame import Frame
 from bpf.app.simulation import Simulation
 
@@ -57,6 +57,23 @@ def test_wall_model_is_the_1d_q2_solution(s):
     h = 0.1
     delta = wall_offset(np.array([[0.3, (3 + s) * h]]), np.array([[0.0, 1.0]]), (0.2, h))
     assert delta[0] == pytest.approx(h * q * (1 - 3 * q), abs=1e-14)
+
+
+def test_wall_offset_slope_is_the_derivative_along_the_normal():
+    """n·∇δ (the Newton slope of corrected_points) against central differences of δ along n, at
+    random points and normals off the element edges, where δ is smooth."""
+    rng = np.random.default_rng(7)
+    cell = (0.05, 0.03)
+    x = rng.uniform(0, 1, (200, 2))
+    angle = rng.uniform(0, 2 * np.pi, 200)
+    n = np.column_stack([np.cos(angle), np.sin(angle)])
+    s = np.mod(x / cell, 1.0)
+    inside = np.all((s > 0.01) & (s < 0.99), axis=1)
+    eps = 1e-6 * min(cell)
+    fd = (wall_offset(x + eps * n, n, cell) - wall_offset(x - eps * n, n, cell)) / (2 * eps)
+    slope = wall_offset_slope(x, n, cell)
+    assert np.max(np.abs(slope - fd)[inside]) < 1e-7
+    assert np.all(np.abs(slope) <= np.abs(n[:, 0]) ** 3 + np.abs(n[:, 1]) ** 3 + 1e-15)
 
 
 def test_corrected_points_put_the_effective_wall_on_the_boundary():
