@@ -150,3 +150,34 @@ def test_periodic_pair_faces_nodes_and_refuses_a_mesh_that_is_not_periodic(probl
     assert np.allclose(x[right], np.column_stack([np.full_like(y, FRAME.length), y]), atol=tol)
     with pytest.raises(RuntimeError, match="Γ2 and Γ4 do not match: the mesh is not periodic"):
         periodic_pair(problem.V, FRAME.length - problem.h / 4, tol)
+
+
+@pytest.mark.parametrize("affine", [True, False])
+def test_point_evaluation_is_exact_for_a_q2_field(affine):
+    """bpf.core.pointeval at random points of a 1.3 × 0.7 frame (and on its edges): a quadratic
+    field interpolated into Q2 is evaluated exactly (to round-off) by ``values`` and by the rows'
+    Σ φ_j u_j, each point once over the ranks; with the parallelogram cells' exact pull-back and
+    with the general Newton one."""
+    from dolfinx import fem
+
+    pb = FrameProblem(COMM, Frame(1.3, 0.7, 1.0, 1.0), 12, 7)
+    ev = pb.evaluator
+    assert ev._affine is not None  # the frame mesh's cells are rectangles
+    saved = ev._affine
+    if not affine:
+        ev._affine = None
+    try:
+        u = fem.Function(pb.V)
+        u.interpolate(lambda x: np.vstack([1 + x[0] ** 2 - 2 * x[0] * x[1], x[1] ** 2 + 3 * x[0]]))
+        rng = np.random.default_rng(5)
+        points = np.vstack([rng.uniform(0, 1, (300, 2)) * (1.3, 0.7), [[0.0, 0.2], [1.3, 0.35], [0.4, 0.0], [0.9, 0.7]]])
+        exact = np.column_stack([1 + points[:, 0] ** 2 - 2 * points[:, 0] * points[:, 1],
+                                 points[:, 1] ** 2 + 3 * points[:, 0]])
+        assert np.max(np.abs(ev.values(points, u) - exact)) < 1e-12
+        rows = ev.rows(points)
+        imap = pb.V.dofmap.index_map
+        full = np.concatenate(COMM.allgather(u.x.array[: 2 * imap.size_local]))  # global blocked order
+        got = np.column_stack([np.einsum("pj,pj->p", rows.values, full[2 * rows.nodes + c]) for c in (0, 1)])
+        assert np.max(np.abs(got - exact)) < 1e-12
+    finally:
+        ev._affine = saved

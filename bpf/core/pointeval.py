@@ -51,6 +51,23 @@ class PointEvaluator:
             np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
         )
         self._cell_nodes = local_to_global[V.dofmap.list]
+        self._affine = self._affine_maps()
+
+    def _affine_maps(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """x₀ and J⁻¹ of every cell when all are parallelograms with a degree-1 map (the structured
+        frame mesh): then X = J⁻¹(x − x₀) exactly, without Newton; None otherwise. J's columns are
+        the edge vectors x₁ − x₀, x₂ − x₀ of basix's vertex order (0, 0), (1, 0), (0, 1), (1, 1)
+        (checked by tabulating the map at the corners), exact where basix's tabulated map is not."""
+        nodes = self._x[self._geom_dofs]  # (cells, ncoord, gdim)
+        corners = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+        if len(nodes) == 0 or nodes.shape[1:] != (4, 2):
+            return None
+        if not np.allclose(self._cmap_element.tabulate(0, corners)[0, :, :, 0], np.eye(4), atol=1e-12):
+            return None
+        e1, e2 = nodes[:, 1] - nodes[:, 0], nodes[:, 2] - nodes[:, 0]
+        if not np.allclose(nodes[:, 3] - nodes[:, 0], e1 + e2, rtol=0.0, atol=1e-12 * np.max(np.abs(nodes))):
+            return None
+        return nodes[:, 0].copy(), np.linalg.inv(np.stack([e1, e2], axis=-1))
 
     def locate(self, points: np.ndarray) -> np.ndarray:
         """Local index of an owned cell containing each point, −1 where none on this rank."""
@@ -65,10 +82,14 @@ class PointEvaluator:
         return cells
 
     def pull_back(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """Reference coordinates of ``points`` in ``cells`` (vectorised Newton on the cell map)."""
+        """Reference coordinates of ``points`` in ``cells``: exact for parallelogram cells, else by
+        vectorised Newton on the cell map."""
         X = np.full((len(points), 2), 0.5)
         if len(points) == 0:
             return X
+        if self._affine is not None:
+            origin, inverse = self._affine
+            return np.einsum("pij,pj->pi", inverse[cells], points - origin[cells])
         nodes = self._x[self._geom_dofs[cells]]  # (n, ncoord, gdim)
         for _ in range(20):
             tab = self._cmap_element.tabulate(1, X)  # (3, n, ncoord, 1)
