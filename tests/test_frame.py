@@ -156,8 +156,8 @@ def test_periodic_pair_faces_nodes_and_refuses_a_mesh_that_is_not_periodic(probl
 def test_point_evaluation_is_exact_for_a_q2_field(affine):
     """bpf.core.pointeval at random points of a 1.3 × 0.7 frame (and on its edges): a quadratic
     field interpolated into Q2 is evaluated exactly (to round-off) by ``values`` and by the rows'
-    Σ φ_j u_j, each point once over the ranks; with the parallelogram cells' exact pull-back and
-    with the general Newton one."""
+    Σ φ_j u_j, each point once over the ranks, and at points ``located`` once after the field
+    changed; with the parallelogram cells' exact pull-back and with the general Newton one."""
     from dolfinx import fem
 
     pb = FrameProblem(COMM, Frame(1.3, 0.7, 1.0, 1.0), 12, 7)
@@ -179,5 +179,8 @@ def test_point_evaluation_is_exact_for_a_q2_field(affine):
         full = np.concatenate(COMM.allgather(u.x.array[: 2 * imap.size_local]))  # global blocked order
         got = np.column_stack([np.einsum("pj,pj->p", rows.values, full[2 * rows.nodes + c]) for c in (0, 1)])
         assert np.max(np.abs(got - exact)) < 1e-12
+        at = ev.located(points)  # fixed points, tabulated once: the field may change afterwards
+        u.x.array[:] *= -2.0
+        assert np.max(np.abs(ev.values(at, u) + 2 * exact)) < 1e-12
     finally:
         ev._affine = saved

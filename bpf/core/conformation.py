@@ -205,6 +205,7 @@ class Conformation:
         self._evaluate_u = velocity_evaluator or PointEvaluator(V)
         self._sides = side_edges(frame, self.ny)
         self._side_rows = [(self._evaluate_c.rows(e.own), self._evaluate_c.rows(e.image)) for e in self._sides]
+        self._side_u = [self._evaluate_u.located(e.own) for e in self._sides]  # Γ2, Γ4 do not move
         n_local, n_global = (W.dofmap.index_map.size_local * 3, W.dofmap.index_map.size_global * 3)
         self._layout = (n_local, n_global)
 
@@ -382,12 +383,12 @@ class Conformation:
 
     def boundary_block(self, shift: float) -> PETSc.Mat:
         """The frame edges' inflow terms Σ ∫ |u*·n| (c − c_ext):T over Γ1..Γ4 (distributed AIJ)."""
-        edges = list(zip(self._sides, self._side_rows))
+        edges = list(zip(self._sides, self._side_rows, self._side_u))
         for e in sliding_edges(self.frame, self.nx, shift):
-            edges.append((e, (self._evaluate_c.rows(e.own), self._evaluate_c.rows(e.image))))
+            edges.append((e, (self._evaluate_c.rows(e.own), self._evaluate_c.rows(e.image)), e.own))
         rows, cols, vals = [], [], []
-        for edge, (own, image) in edges:
-            un = self._evaluate_u.values(edge.own, self._w) @ edge.normal
+        for edge, (own, image), at in edges:
+            un = self._evaluate_u.values(at, self._w) @ edge.normal
             inflow = edge.weights * np.maximum(-un, 0.0)
             keep = inflow > 0
             if not np.any(keep):

@@ -29,6 +29,18 @@ class PointRows:
     owner: np.ndarray
 
 
+@dataclass(frozen=True)
+class LocatedPoints:
+    """Points located and tabulated once, for evaluating fields there step after step (fixed points:
+    the frame edges' quadrature points): this rank evaluates ``mine`` in its local ``cells``."""
+
+    count: int
+    mine: np.ndarray
+    cells: np.ndarray
+    phi: np.ndarray  # (len(mine), basis functions per cell)
+    owner: np.ndarray  # the evaluating rank of every point
+
+
 class PointEvaluator:
     """Locates points in the owned cells of a mesh and tabulates the velocity basis there."""
 
@@ -123,37 +135,37 @@ class PointEvaluator:
             out[idx] = n
         return out
 
-    def values(self, points: np.ndarray, f: fem.Function) -> np.ndarray:
-        """f at ``points`` (n, block size), replicated on every rank; ``f`` lives on this
-        evaluator's space (each point is evaluated by its owning rank from that rank's dofs)."""
+    def located(self, points: np.ndarray) -> LocatedPoints:
+        """``points`` located and the basis tabulated there, for :meth:`values` at fixed points."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         cells, owner = self._owners(points)
         mine = np.flatnonzero(owner == self.comm.rank)
+        ndofs = self._cell_nodes.shape[1]
+        phi = (self._element.tabulate(0, self.pull_back(points[mine], cells[mine]))[0, :, :, 0] if len(mine)
+               else np.zeros((0, ndofs)))
+        return LocatedPoints(len(points), mine, cells[mine], phi, owner)
+
+    def values(self, points: np.ndarray | LocatedPoints, f: fem.Function) -> np.ndarray:
+        """f at ``points`` (n, block size), replicated on every rank; ``f`` lives on this
+        evaluator's space (each point is evaluated by its owning rank from that rank's dofs)."""
+        at = points if isinstance(points, LocatedPoints) else self.located(points)
         bs = f.function_space.dofmap.index_map_bs
-        local = np.zeros((len(mine), bs))
-        if len(mine):
-            phi = self._element.tabulate(0, self.pull_back(points[mine], cells[mine]))[0, :, :, 0]
-            coefficients = f.x.array.reshape(-1, bs)[f.function_space.dofmap.list[cells[mine]]]
-            local = np.einsum("pd,pdb->pb", phi, coefficients)
-        out = np.empty((len(points), bs))
-        for idx, v in self.comm.allgather((mine, local)):
+        local = np.zeros((len(at.mine), bs))
+        if len(at.mine):
+            coefficients = f.x.array.reshape(-1, bs)[f.function_space.dofmap.list[at.cells]]
+            local = np.einsum("pd,pdb->pb", at.phi, coefficients)
+        out = np.empty((at.count, bs))
+        for idx, v in self.comm.allgather((at.mine, local)):
             out[idx] = v
         return out
 
     def rows(self, points: np.ndarray) -> PointRows:
         """Basis rows at ``points`` (the same array on every rank), replicated on every rank."""
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
-        comm = self.comm
-        cells, owner = self._owners(points)
-        mine = np.flatnonzero(owner == comm.rank)
-        X = self.pull_back(points[mine], cells[mine])
+        at = self.located(points)
         ndofs = self._cell_nodes.shape[1]
-        values = self._element.tabulate(0, X)[0, :, :, 0] if len(mine) else np.zeros((0, ndofs))
-        nodes = self._cell_nodes[cells[mine]]
-        gathered = comm.allgather((mine, nodes, values))
-        all_nodes = np.empty((len(points), ndofs), dtype=np.int64)
-        all_values = np.empty((len(points), ndofs))
-        for idx, n, v in gathered:
+        all_nodes = np.empty((at.count, ndofs), dtype=np.int64)
+        all_values = np.empty((at.count, ndofs))
+        for idx, n, v in self.comm.allgather((at.mine, self._cell_nodes[at.cells], at.phi)):
             all_nodes[idx] = n
             all_values[idx] = v
-        return PointRows(all_nodes, all_values, owner)
+        return PointRows(all_nodes, all_values, at.owner)
