@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from mpi4py import MPI
@@ -50,6 +53,44 @@ def pytest_configure(config):
         threads = thread_share(int(workers))
         os.environ.update(OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads))
         set_openblas_threads(threads)  # numpy came first: the variables no longer act in this process
+
+
+@contextmanager
+def machine_share(alone: bool):
+    """On pytest-xdist's workers, a test marked ``whole_machine`` (its ``mpirun -n 2`` ranks compute
+    together: a run, a test suite) runs while no other test does; the others share the machine.
+
+    Ranks that share a core with another worker's test wait for each other at every exchange: the
+    two-rank physics suite took 1204 s beside the other worker's tests, against about 330 s alone
+    (2026-12-24). Two flocks in the temporary folder, one per test run (PYTEST_XDIST_TESTRUNUID):
+    ``lock`` is held shared by every running test and exclusively by a ``whole_machine`` one;
+    ``gate``, held by the exclusive one while it waits, stops new tests from starting meanwhile,
+    so it is not starved."""
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    if not run or COMM.size > 1:
+        yield
+        return
+    base = Path(tempfile.gettempdir()) / f"bpf-xdist-{run}"
+    with open(f"{base}.gate", "a") as gate, open(f"{base}.lock", "a") as lock:
+        fcntl.flock(gate, fcntl.LOCK_EX)
+        if alone:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # after the running tests end; new ones wait at the gate
+        else:
+            fcntl.flock(lock, fcntl.LOCK_SH)
+            fcntl.flock(gate, fcntl.LOCK_UN)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+            if alone:
+                fcntl.flock(gate, fcntl.LOCK_UN)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Each test, its fixtures' setup and teardown included, within its :func:`machine_share`."""
+    with machine_share(item.get_closest_marker("whole_machine") is not None):
+        yield
 
 
 def pytest_collection_modifyitems(config, items):

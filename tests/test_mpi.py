@@ -15,7 +15,7 @@ import pytest
 
 from test_cli import TINY
 
-pytestmark = pytest.mark.serial_only
+pytestmark = [pytest.mark.serial_only, pytest.mark.whole_machine]
 HERE = Path(__file__).parent
 PHYSICS = ["test_frame.py", "test_particles.py", "test_rigid.py", "test_simulation.py", "test_pattern.py",
            "test_correction.py", "test_fluids.py", "test_constraints.py", "test_viscoelastic.py",

@@ -250,6 +250,7 @@ def test_a_sweep_over_placement_seeds(tmp_path):
     assert rows["seed=1"]["relative_viscosity"] != rows["seed=2"]["relative_viscosity"]
 
 
+@pytest.mark.whole_machine
 @pytest.mark.parametrize("ctrl_c", [False, True])
 def test_an_interrupted_sweep_on_ranks_stops_its_mpirun_runs_after_a_step(tmp_path, ctrl_c):
     """The sweep passes its SIGTERM, or a terminal's Ctrl-C (SIGINT to its whole process group),
