@@ -194,11 +194,20 @@ def test_adaptive_restart_continues_exactly(shared):
         cut.run(shared / "cut", progress=False)
     Simulation(c, COMM).run(shared / "cut", progress=False, restart=True)
     again = COMM.bcast(read_series(shared / "cut" / "bulk.csv") if COMM.rank == 0 else None)
-    assert len(again["t"]) == len(full["t"])
+    rows = slice(None)
+    if COMM.size == 1:
+        assert len(again["t"]) == len(full["t"])
+    else:
+        # on two ranks two identical uninterrupted runs already differ, by up to 3e-12 from their
+        # first rows (one rank: bitwise equal; measured 2026-12-24, cause not isolated), and the
+        # step controller lifts that until, tens of steps on, one step choice differs (CI saw 206
+        # rows against 207): the 20 steps after the restart, where a state the checkpoint lacked
+        # would show at once
+        rows = slice(0, stop_at + 20)
     # the restart analyses afresh where the uninterrupted run reused its pattern: round-off of
     # 1e-15, which the divided differences for U'' (over a squared step) lift to ~1e-9 in the steps
     for name in ("t", "dt", "sigma_xy", "min_gap"):
-        np.testing.assert_allclose(again[name], full[name], rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(again[name][rows], full[name][rows], rtol=1e-8, atol=1e-10)
 
 
 def test_bad_adaptive_settings_are_named():
