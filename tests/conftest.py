@@ -61,11 +61,11 @@ def machine_share(alone: bool):
     together: a run, a test suite) runs while no other test does; the others share the machine.
 
     Ranks that share a core with another worker's test wait for each other at every exchange: the
-    two-rank physics suite took 1204 s beside the other worker's tests, against about 330 s alone
-    (2026-12-24). Two flocks in the temporary folder, one per test run (PYTEST_XDIST_TESTRUNUID):
-    ``lock`` is held shared by every running test and exclusively by a ``whole_machine`` one;
-    ``gate``, held by the exclusive one while it waits, stops new tests from starting meanwhile,
-    so it is not starved."""
+    two-rank physics suite took 1103 s beside the other worker's tests and 323 s alone
+    (2026-12-24, the same solver code; the whole suite 1367 s and 1077 s). Two flocks in the
+    temporary folder, one per test run (PYTEST_XDIST_TESTRUNUID): ``lock`` is held shared by every
+    running test and exclusively by a ``whole_machine`` one; ``gate``, held by the exclusive one
+    while it waits, stops new tests from starting meanwhile, so it is not starved."""
     run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
     if not run or COMM.size > 1:
         yield
