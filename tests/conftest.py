@@ -42,8 +42,6 @@ def pytest_configure(config):
     (``-n auto``) the worker and the processes it starts get their share of the cores as BLAS
     threads, as bpf's side-by-side runs do (bpf.app.batch), unless the caller set a thread count."""
     if COMM.size > 1 and not config.option.basetemp:
-        import tempfile
-
         config.option.basetemp = tempfile.mkdtemp(prefix=f"bpf-rank{COMM.rank}-")
     workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if workers and not (os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS")):
