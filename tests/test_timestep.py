@@ -5,6 +5,8 @@ tolerance says against fixed small steps."""
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -170,42 +172,47 @@ def test_adaptive_steps_meet_their_tolerance_against_fixed_small_steps(shared):
 
 
 def test_adaptive_restart_continues_exactly(shared):
-    """A run stopped after its checkpoint of step k (as a crash would) and restarted reproduces
-    the uninterrupted adaptive run, step sizes included: the checkpoint holds t, the step, the last
-    gap and both previous velocities."""
-    c = ellipse_case(0.05, 1.5, True, tolerance=1e-5)
+    """A run restarted from its checkpoint of step k reproduces, to round-off, the 20 steps the
+    run made from step k, step sizes included: the checkpoint holds t, the step, the last gap and
+    both previous velocities. The restart starts from a copy of the run's files taken at step k
+    while it ran (what a crash there leaves), so both go on from one history. Two separate runs
+    would not share one on two ranks: MUMPS's parallel factorisation of one matrix differs by a few
+    ulps from one factorisation to the next (3 to 19 of 19 differ from the first; on one rank none:
+    scripts/mumps_reproducibility.py), and the step controller lifts such ulps until, tens of steps
+    on, a step choice differs (1 of 11 pairs of two-rank runs, at row 70)."""
+    # a gap fraction small enough that the gap limit sets steps 29-56 of 215 (it never binds at
+    # the default 0.2): the copy is taken where the restart's first step needs the last gap
+    c = ellipse_case(0.05, 1.5, True, tolerance=1e-5, gap_fraction=0.003)
     c["output"]["checkpoint_every"] = 1
-    full = run(c, shared / "full")[1]
-    stop_at = len(full["t"]) // 2
+    sim = Simulation(c, COMM)
+    choose, forked = sim.choose_step, []
 
-    class Crash(Exception):
-        pass
+    def copy_at_a_gap_limited_step(k, t, sol, gap):
+        # checkpoint k and the rows before step k are on disk (rows are flushed one at a time)
+        before = sim.step_limits.get("gap", 0)
+        h = choose(k, t, sol, gap)
+        if not forked and before >= 4 and sim.step_limits.get("gap", 0) == before + 1:
+            COMM.barrier()
+            if COMM.rank == 0:
+                shutil.copytree(shared / "full", shared / "cut")
+            COMM.barrier()
+            forked.append(k)
+        return h
 
-    cut = Simulation(c, COMM)
-    choose = cut.choose_step
-
-    def crash_at(k, t, sol, gap):
-        if k == stop_at:
-            raise Crash
-        return choose(k, t, sol, gap)
-
-    cut.choose_step = crash_at
-    with pytest.raises(Crash):
-        cut.run(shared / "cut", progress=False)
+    sim.choose_step = copy_at_a_gap_limited_step
+    sim.run(shared / "full", progress=False)
+    full = COMM.bcast(read_series(shared / "full" / "bulk.csv") if COMM.rank == 0 else None)
+    stop_at = forked[0]
+    assert 10 < stop_at < len(full["t"]) - 30, (stop_at, len(full["t"]))
     Simulation(c, COMM).run(shared / "cut", progress=False, restart=True)
     again = COMM.bcast(read_series(shared / "cut" / "bulk.csv") if COMM.rank == 0 else None)
-    rows = slice(None)
-    if COMM.size == 1:
-        assert len(again["t"]) == len(full["t"])
-    else:
-        # on two ranks two identical uninterrupted runs already differ, by up to 3e-12 from their
-        # first rows (one rank: bitwise equal; measured 2026-12-24, cause not isolated), and the
-        # step controller lifts that until, tens of steps on, one step choice differs (CI saw 206
-        # rows against 207): the 20 steps after the restart, where a state the checkpoint lacked
-        # would show at once
-        rows = slice(0, stop_at + 20)
-    # the restart analyses afresh where the uninterrupted run reused its pattern: round-off of
-    # 1e-15, which the divided differences for U'' (over a squared step) lift to ~1e-9 in the steps
+    assert again["step"][stop_at] == stop_at and len(again["t"]) > stop_at + 20
+    # the restart analyses afresh where the run reused its superset pattern, and on two ranks
+    # every factorisation differs by ulps: σ_xy differs by 2e-13 at the restart's first row (one
+    # rank), which the gap limit's rate and the divided differences for U'' lift (dt: 4e-10 at 35
+    # steps on, and 214 rows against 216 by t_end): the 20 steps after the restart, where a state
+    # the checkpoint lacked shows at once (without the last gap 19 of them differ)
+    rows = slice(stop_at, stop_at + 20)
     for name in ("t", "dt", "sigma_xy", "min_gap"):
         np.testing.assert_allclose(again[name][rows], full[name][rows], rtol=1e-8, atol=1e-10)
 
