@@ -13,6 +13,7 @@ import pytest
 import ufl
 from dolfinx import fem
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from conftest import COMM, l2_norm
 from bpf.app.case import CaseError, validate
@@ -114,6 +115,45 @@ def test_smallest_conformation_eigenvalue_over_the_frame(log):
     if not log:
         assert low.min() < 0 < low.max()  # the check sees a field that is not positive definite
     assert conf.min_eigenvalue() == pytest.approx(expected, rel=1e-13)
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.37])
+def test_edge_inflow_terms_vanish_for_a_field_continuous_across_the_edges(shift):
+    """The frame edges' inflow terms ∫ |u·n| (c − c_ext):T (Conformation.boundary_blocks) applied
+    to a field that is the same on both sides of every periodic edge, c = I·g(y) with g periodic in
+    y (so c(x, H) = c(x − Δ, 0) for any shift Δ): the own part (c) and the image part (−c_ext)
+    cancel at every dof. The own part lies inside the DG matrix's pattern (the step adds it there)."""
+    frame = Frame(1.3, 0.9, 1.0, 1.0)
+    pb = FrameProblem(COMM, frame, 6, 4)
+    conf = Conformation(pb.V, frame, OldroydB(0.5, 0.5, 1.0), 6, 4, pb.evaluator)
+    L, H = frame.length, frame.height
+    # inflow somewhere on each of Γ1..Γ4
+    conf._w.interpolate(lambda x: np.vstack([0.3 + np.sin(2 * np.pi * x[1] / H), np.cos(2 * np.pi * x[0] / L)]))
+    own, image = conf.boundary_blocks(shift * L)
+    field = conf.c.copy()
+    field.interpolate(lambda x: np.vstack([np.cos(2 * np.pi * x[1] / H) + k for k in (2.0, 0.5, 1.0)]))
+    n = conf._layout[0]
+    c = own.createVecRight()
+    c.array[:] = field.x.array[:n]
+    a, b = own.createVecLeft(), image.createVecLeft()
+    own.mult(c, a)
+    image.mult(c, b)
+    size = COMM.allreduce(float(np.max(np.abs(a.array), initial=0.0)), op=MPI.MAX)
+    assert size > 1e-3  # the terms are there
+    # to round-off: the image points are pulled back to 1e-13 (measured 1.5e-12 of the terms)
+    assert COMM.allreduce(float(np.max(np.abs(a.array + b.array), initial=0.0)), op=MPI.MAX) < 1e-11 * size
+    # a field that jumps across Γ2/Γ4 does not cancel
+    field.interpolate(lambda x: np.vstack([x[0] + k for k in (2.0, 0.5, 1.0)]))
+    c.array[:] = field.x.array[:n]
+    own.mult(c, a)
+    image.mult(c, b)
+    assert COMM.allreduce(float(np.max(np.abs(a.array + b.array), initial=0.0)), op=MPI.MAX) > 0.1 * size
+    A = conf._A.copy()
+    A.axpy(1.0, own, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+    assert A.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"] == conf._A.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"]
+    assert image.getInfo(PETSc.Mat.InfoType.GLOBAL_SUM)["nz_used"] > 0
+    for m in (A, own, image, c, a, b):
+        m.destroy()
 
 
 def test_nodal_log_stress_is_the_mean_of_the_nodes_exponentials():
