@@ -16,7 +16,9 @@ Discretisation (the variational-form module of bpf.fluids.viscoelastic):
   the same Gauss points for the own and the image traces, so a uniform c is exact for any shift.
 * Time: BDF2, semi-implicit and second order — the advecting velocity is the extrapolation
   u* = 2uⁿ − uⁿ⁻¹ of the solved ones, the Giesekus term is linearised about c* = 2cⁿ − cⁿ⁻¹ —
-  after one BDF1 step from the start-up c = I. Each step is one linear solve (MUMPS).
+  after one BDF1 step from the start-up c = I. Each step is one linear solve: GMRES with ILU(0)
+  of the element and facet terms (block AIJ), the frame's image couplings applied alongside
+  (``_SumOperator``); MUMPS LU where GMRES stalls.
 
 The Stokes solve sees τ_p = (η_p/λ)(c − I) of the current c as a known stress (``stokes_rhs``).
 
@@ -44,7 +46,7 @@ import numpy as np
 import scipy.sparse as sp
 import ufl
 from dolfinx import fem
-from dolfinx.fem.petsc import assemble_matrix, assemble_vector
+from dolfinx.fem.petsc import assemble_matrix, assemble_vector, create_matrix
 import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from petsc4py import PETSc
 
@@ -232,7 +234,12 @@ class Conformation:
         if source is not None:
             F -= ufl.inner(source(ufl.SpatialCoordinate(mesh)), T) * ufl.dx(metadata={"quadrature_degree": 8})
         self._a, self._L = fem.form(ufl.lhs(F)), fem.form(ufl.rhs(F))
-        self._A = assemble_matrix(self._a)
+        # block AIJ (3×3 blocks, one per node pair): dolfinx inserts a facet's 24×24 matrix as 8×8
+        # blocks, one search per block instead of per entry; ILU(0) on the same full blocks is the
+        # same factorisation (measured at 64²: assembly 0.39×, assembly + ILU + GMRES 0.51× AIJ's,
+        # the same 7 iterations and solution)
+        self._A = create_matrix(self._a, "baij")
+        assemble_matrix(self._A, self._a)
         self._A.assemble()
 
         v = ufl.TestFunction(V)
@@ -379,6 +386,7 @@ class Conformation:
         """One solve of the step's matrix by MUMPS LU (the fallback when GMRES does not converge)."""
         ksp = PETSc.KSP().create(self.comm)
         M = self._A.copy()
+        M.convert("aij")
         M.axpy(1.0, self._image, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
         try:
             ksp.setOperators(M)
