@@ -352,8 +352,9 @@ class Conformation:
         b = assemble_vector(self._L)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         # GMRES on A + B_image, ILU of A: the image coupling is a few entries of one row of cells
-        # per edge; A keeps its pattern, so ILU's symbolic factorisation is done once (measured at
-        # 64²: the same 7 iterations, the same c to 1.6e-13, 0.62× the time of forming A + B)
+        # per edge; A keeps its pattern, so ILU's symbolic factorisation is done once (PETSc's
+        # log: one MatILUFactorSym in 10 steps). Measured at 64²: the same 7 iterations, the same
+        # c to 1.6e-13, 0.62× the time of forming A + B
         self._ksp.setOperators(self._M, A)
         self._ksp.solve(b, self._x)
         reason = self._ksp.getConvergedReason()
@@ -463,7 +464,7 @@ class Conformation:
         self._ksp.destroy()
         if self.gradient is not None:
             self.gradient.destroy()
-        self._M.destroy()  # the shell matrix's destroy releases its operator
+        self._M.destroy()  # the shell operator A + B_image, then B_image itself
         self._image.destroy()
         self._A.destroy()
         self._x.destroy()
