@@ -58,6 +58,12 @@ from bpf.core.system import SolverError
 from bpf.fluids.base import strain_rate
 from bpf.fluids.viscoelastic import Viscoelastic
 
+#: quadrature degree of the log-conformation's element terms: its rate (eigenvalues, exponentials)
+#: is no polynomial, and UFL's estimate for it is degree 35 (324 points a cell), which made the
+#: right-hand side's assembly as costly as the Stokes factorisation. Continuing the demo's ten
+#: disks at Wi = 1 from t = 16 (ψ developed) for 40 steps, ⟨σ_xy⟩ and N1 differ from degree 35's
+#: by 2e-12 and 2e-11 at degree 12, 1.4e-9 and 1.3e-10 at 8, 1.3e-7 and 3.4e-8 at 6 (relative)
+LOG_QUADRATURE = 8
 #: (c_xx, c_xy, c_yy) · weights = the components' share of c:T (the off-diagonal counts twice)
 COMPONENT_WEIGHTS = np.array([1.0, 2.0, 1.0])
 #: Gauss points per boundary segment: the inflow weight max(−u·n, 0) is not a polynomial, so more
@@ -222,7 +228,7 @@ class Conformation:
             rate = log_rate(c_star, grad_w, fluid)
             if implicit_relaxation:
                 rate = rate + relaxation_jacobian(c_star, C - c_star, fluid)
-            F = ufl.inner(history - rate, T) * ufl.dx
+            F = ufl.inner(history - rate, T) * ufl.dx(metadata={"quadrature_degree": LOG_QUADRATURE})
             self.tensor = as_tensor(self._nodal) if self._nodal is not None else exp_tensor(c_n)
         else:
             stretch = grad_w * C + C * grad_w.T
