@@ -266,9 +266,9 @@ class Conformation:
         self._x = self._A.createVecRight()
         # the step's operator A + B_image, applied without forming it (``_SumOperator``); B_image
         # couples an edge cell to its periodic image, outside A's pattern, and changes every step
-        self._image = PETSc.Mat().createAIJ(self._A.getSizes(), nnz=0, comm=self.comm)
-        self._image.assemble()
-        self._sum = _SumOperator(self._A, self._image)
+        image = PETSc.Mat().createAIJ(self._A.getSizes(), nnz=0, comm=self.comm)
+        image.assemble()
+        self._sum = _SumOperator(self._A, image)  # B_image is self._sum.B
         self._M = PETSc.Mat().createPython(self._A.getSizes(), context=self._sum, comm=self.comm)
         self._M.setUp()
         self._cells: tuple[np.ndarray, np.ndarray] | None = None  # owned cells' dofs and their points (reset_inside)
@@ -353,8 +353,8 @@ class Conformation:
         own, image = self.boundary_blocks(shift)
         A.axpy(1.0, own, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)  # an edge cell's own dofs
         own.destroy()
-        self._image.destroy()
-        self._image = self._sum.B = image
+        self._sum.B.destroy()
+        self._sum.B = image
         b = assemble_vector(self._L)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         # GMRES on A + B_image, ILU of A: the image coupling is a few entries of one row of cells
@@ -394,7 +394,7 @@ class Conformation:
         ksp = PETSc.KSP().create(self.comm)
         M = self._A.copy()
         M.convert("aij")
-        M.axpy(1.0, self._image, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        M.axpy(1.0, self._sum.B, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
         try:
             ksp.setOperators(M)
             ksp.setType("preonly")
@@ -471,7 +471,7 @@ class Conformation:
         if self.gradient is not None:
             self.gradient.destroy()
         self._M.destroy()  # the shell operator A + B_image, then B_image itself
-        self._image.destroy()
+        self._sum.B.destroy()
         self._A.destroy()
         self._x.destroy()
 
