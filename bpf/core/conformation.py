@@ -64,6 +64,12 @@ from bpf.fluids.viscoelastic import Viscoelastic
 #: disks at Wi = 1 from t = 16 (ψ developed) for 40 steps, ⟨σ_xy⟩ and N1 differ from degree 35's
 #: by 2e-12 and 2e-11 at degree 12, 1.4e-9 and 1.3e-10 at 8, 1.3e-7 and 3.4e-8 at 6 (relative)
 LOG_QUADRATURE = 8
+#: quadrature degree of the pointwise log stress's forms (τ_p(e^ψ) in the momentum equation, its
+#: mean and its power; ``log_stress = "pointwise"``): UFL's estimate for e^ψ is degree 20 (121
+#: points a cell), at which the three took as long as MUMPS (one ellipse, 48²). Over t = 0–3 of an
+#: ellipse at λγ̇ = 1 the bulk stress differs from degree 35's by 5e-11 at 8 (rate 8), 5e-9 at 6
+#: (``scripts/log_quadrature.py``)
+LOG_STRESS_QUADRATURE = 8
 #: (c_xx, c_xy, c_yy) · weights = the components' share of c:T (the off-diagonal counts twice)
 COMPONENT_WEIGHTS = np.array([1.0, 2.0, 1.0])
 #: Gauss points per boundary segment: the inflow weight max(−u·n, 0) is not a polynomial, so more
@@ -250,9 +256,11 @@ class Conformation:
 
         v = ufl.TestFunction(V)
         tau = fluid.polymer_stress(self.tensor)
-        self._stokes_rhs = fem.form(-ufl.inner(tau, strain_rate(v)) * ufl.dx)
-        self._mean = [fem.form(self.tensor[i, j] * ufl.dx) for i, j in ((0, 0), (0, 1), (1, 1))]
-        self._power = fem.form(ufl.inner(tau, strain_rate(self._u)) * ufl.dx)
+        pointwise = self.log and self._nodal is None  # e^ψ at the quadrature points: no polynomial
+        dx = ufl.dx(metadata={"quadrature_degree": LOG_STRESS_QUADRATURE}) if pointwise else ufl.dx
+        self._stokes_rhs = fem.form(-ufl.inner(tau, strain_rate(v)) * dx)
+        self._mean = [fem.form(self.tensor[i, j] * dx) for i, j in ((0, 0), (0, 1), (1, 1))]
+        self._power = fem.form(ufl.inner(tau, strain_rate(self._u)) * dx)
 
         # GMRES with ILU(0) (block Jacobi–ILU on several ranks): the mass term 3/(2Δt) dominates an
         # upwind DG matrix, so a few iterations reach round-off (``iterations`` counts them); a step
