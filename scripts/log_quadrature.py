@@ -2,8 +2,8 @@
 reference, and what each setting costs, run in turns in one process.
 
 Evolving ψ = log c, the conformation's rate and (with ``log_stress = "pointwise"``) the polymer
-stress τ_p(e^ψ) are no polynomials, and UFL's estimates for them are degrees 35 and 20 (324 and
-121 points a cell). bpf integrates them at ``LOG_QUADRATURE`` and ``LOG_STRESS_QUADRATURE``
+stress τ_p(e^ψ) are no polynomials, and UFL's estimates for them are degree 35 (324 points a
+cell) and about 20 (100 to 121 points). bpf integrates them at ``LOG_QUADRATURE`` and ``LOG_STRESS_QUADRATURE``
 (`bpf/core/conformation.py`); this script sets both module constants before each Simulation is
 built and compares ⟨σ_xy⟩, N1 and the polymer's ⟨τ_xy⟩ over every row of the run.
 
@@ -19,15 +19,19 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
-from mpi4py import MPI
-
+import bpf  # noqa: F401  (first: under mpirun it sets one BLAS thread per rank before the BLAS loads)
 import bpf.core.conformation as conformation
+import numpy as np
 from bpf.app.case import validate
 from bpf.app.simulation import Simulation
+from mpi4py import MPI
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+from bench import appending  # noqa: E402  (the results CSV's layout guard)
 
 COLUMNS = ("sigma_xy", "n1", "sigma_xy_polymer")
 
@@ -44,10 +48,10 @@ def case(nx: int, t_end: float, relaxation_time: float) -> dict:
         "accuracy": {"two_grid": False}})
 
 
-def run(setting: tuple[int, int], raw: dict, out: Path) -> tuple[float, np.ndarray]:
+def run(setting: tuple[int, int], spec: dict, out: Path) -> tuple[float, np.ndarray]:
     """One run at the (rate, stress) degrees: its wall time and its bulk.csv's COLUMNS."""
     conformation.LOG_QUADRATURE, conformation.LOG_STRESS_QUADRATURE = setting
-    sim = Simulation(raw, MPI.COMM_WORLD)
+    sim = Simulation(spec, MPI.COMM_WORLD)
     start = time.perf_counter()
     sim.run(out, progress=False)
     seconds = time.perf_counter() - start
@@ -67,34 +71,26 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, default=Path("results/log_quadrature.csv"))
     args = parser.parse_args()
     settings = [tuple(int(v) for v in s.split(",")) for s in args.settings]
-    raw = case(args.nx, args.t_end, args.relaxation_time)
+    spec = case(args.nx, args.t_end, args.relaxation_time)
     times: dict[tuple, list[float]] = {s: [] for s in settings}
     series: dict[tuple, np.ndarray] = {}
     for r in range(args.rounds):
         for s in settings if r % 2 == 0 else settings[::-1]:
-            seconds, series[s] = run(s, raw, args.out / f"rate{s[0]}_stress{s[1]}")
+            seconds, series[s] = run(s, spec, args.out / f"rate{s[0]}_stress{s[1]}")
             times[s].append(seconds)
     reference = series[settings[0]]
     scale = np.abs(reference).max(axis=0)
-    if MPI.COMM_WORLD.rank != 0:
-        return
-    new = not args.csv.exists()
-    args.csv.parent.mkdir(parents=True, exist_ok=True)
-    with args.csv.open("a", newline="") as f:
-        writer = csv.writer(f)
-        if new:
-            writer.writerow(["date", "nx", "t_end", "relaxation_time", "rate_degree", "stress_degree", "seconds",
-                             "mean_over_first", *(f"{c}_max_rel_diff" for c in COLUMNS)])
-        base = np.mean(times[settings[0]])
+    base = np.mean(times[settings[0]])
+    fields = ["date", "nx", "t_end", "relaxation_time", "rate_degree", "stress_degree", "seconds",
+              "mean_over_first", *(f"{c}_max_rel_diff" for c in COLUMNS)]
+    with appending(args.csv, fields, write=MPI.COMM_WORLD.rank == 0) as rows:
         for s in settings:
             diff = np.abs(series[s] - reference).max(axis=0) / scale
-            writer.writerow([time.strftime("%Y-%m-%d %H:%M"), args.nx, args.t_end, args.relaxation_time, *s,
-                             " ".join(f"{x:.2f}" for x in times[s]), f"{np.mean(times[s]) / base:.3f}",
-                             *(f"{d:.2e}" for d in diff)])
-            print(f"rate {s[0]:2d}, stress {s[1]:2d}: {' '.join(f'{x:.2f}' for x in times[s])} s "
-                  f"({np.mean(times[s]) / base:.3f} of the first); largest difference over the rows, relative: "
-                  + ", ".join(f"{c} {d:.1e}" for c, d in zip(COLUMNS, diff)))
-
+            seconds = " ".join(f"{x:.2f}" for x in times[s])
+            rows.write(dict(zip(fields, [time.strftime("%Y-%m-%d %H:%M"), args.nx, args.t_end, args.relaxation_time,
+                                         *s, seconds, f"{np.mean(times[s]) / base:.3f}", *(f"{d:.2e}" for d in diff)])),
+                       f"rate {s[0]:2d}, stress {s[1]:2d}: {seconds} s ({np.mean(times[s]) / base:.3f} of the first); "
+                       "largest difference over the rows, relative: " + ", ".join(f"{c} {d:.1e}" for c, d in zip(COLUMNS, diff)))
 
 if __name__ == "__main__":
     main()

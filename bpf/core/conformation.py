@@ -65,8 +65,8 @@ from bpf.fluids.viscoelastic import Viscoelastic
 #: by 2e-12 and 2e-11 at degree 12, 1.4e-9 and 1.3e-10 at 8, 1.3e-7 and 3.4e-8 at 6 (relative)
 LOG_QUADRATURE = 8
 #: quadrature degree of the pointwise log stress's forms (τ_p(e^ψ) in the momentum equation, its
-#: mean and its power; ``log_stress = "pointwise"``): UFL's estimate for e^ψ is degree 20 (121
-#: points a cell), at which the three took as long as MUMPS (one ellipse, 48²). Over t = 0–3 of an
+#: mean and its power; ``log_stress = "pointwise"``): UFL's estimate for e^ψ is about degree 20
+#: (100 to 121 points a cell), at which the three took as long as MUMPS (one ellipse, 48²). Over t = 0–3 of an
 #: ellipse at λγ̇ = 1 the bulk stress differs from degree 35's by 5e-11 at 8 (rate 8), 5e-9 at 6
 #: (``scripts/log_quadrature.py``)
 LOG_STRESS_QUADRATURE = 8
