@@ -188,6 +188,62 @@ def test_nodal_log_stress_is_the_mean_of_the_nodes_exponentials():
     assert np.trace(stress[False]) < np.trace(stress[True]) - 0.05 * abs(np.trace(stress[True]))
 
 
+def _exact_mean_polymer_stress(conf: Conformation, fluid, n: int = 24) -> np.ndarray:
+    """⟨τ_p(e^ψ_h)⟩ of the bilinear ψ_h on the frame's rectangles, by numpy: n × n Gauss points a
+    cell, e^ψ by numpy's eigh (independent of UFL's forms and of the degree bpf integrates at)."""
+    from bpf.core.conformation import cell_values
+
+    cells = cell_values(conf.c)  # (cells, 4 vertices, x, y, ψxx, ψxy, ψyy), gathered on every rank
+    x, y, psi = cells[:, :, 0], cells[:, :, 1], cells[:, :, 2:]
+    g, w = np.polynomial.legendre.leggauss(n)
+    xi, eta = (np.meshgrid((g + 1) / 2, (g + 1) / 2, indexing="ij")[i].ravel() for i in (0, 1))
+    weights = np.outer(w / 2, w / 2).ravel()
+    right = np.isclose(x, x.max(axis=1, keepdims=True))[:, :, None]
+    top = np.isclose(y, y.max(axis=1, keepdims=True))[:, :, None]
+    shape = np.where(right, xi, 1 - xi) * np.where(top, eta, 1 - eta)  # (cells, vertices, points)
+    p = np.einsum("cvq,cvk->cqk", shape, psi)
+    mu, vec = np.linalg.eigh(np.stack([p[..., [0, 1]], p[..., [1, 2]]], axis=-2))
+    c = np.einsum("cqij,cqj,cqkj->cqik", vec, np.exp(mu), vec)
+    area = (x.max(axis=1) - x.min(axis=1)) * (y.max(axis=1) - y.min(axis=1))
+    return fluid.polymer_stress(np.einsum("c,q,cqik->ik", area, weights, c) / area.sum())
+
+
+def test_pointwise_log_stress_quadrature_is_far_below_the_error_bars(monkeypatch):
+    """log_stress = "pointwise" integrates τ_p(e^ψ) at ``LOG_STRESS_QUADRATURE`` (8), not at UFL's
+    estimate (about 20). For a ψ that varies by O(1) across an element (this coarse mesh; a run's
+    varies less) ⟨τ_p⟩ agrees with numpy's 24 × 24-point integral of e^ψ_h, and the momentum
+    right-hand side with the same form at degree 30, to 1e-6 relative: a thousandth of the smallest
+    error bar bpf reports (about 0.1 %; measured 1e-11 and 6e-9). At degree 4 both checks fail
+    (measured 2e-6 and 2e-4), so they can."""
+    import bpf.core.conformation as conformation
+    from bpf.core.blocks import assemble_owned
+    from bpf.core.conformation import exp_tensor
+    from bpf.fluids.base import strain_rate
+
+    frame, fluid = Frame(1.3, 0.9, 1.0, 1.0), OldroydB(0.5, 0.7, 0.8)
+    pb = FrameProblem(COMM, frame, 6, 4)
+    v = ufl.TestFunction(pb.V)
+
+    def errors() -> tuple[float, float]:
+        conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, log=True)
+        conf.c.interpolate(lambda x: np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]) + 0.5,
+                                                1.2 * np.cos(4 * x[0] + x[1]), 1.2 * x[0] * x[1] - 0.5]))
+        exact = _exact_mean_polymer_stress(conf, fluid)
+        mean = np.max(np.abs(conf.mean_polymer_stress() - exact)) / np.max(np.abs(exact))
+        tau = fluid.polymer_stress(exp_tensor(as_tensor(conf.c)))
+        b = assemble_owned(fem.form(-ufl.inner(tau, strain_rate(v)) * ufl.dx(metadata={"quadrature_degree": 30})))
+        diff = COMM.allreduce(float(np.max(np.abs(conf.stokes_rhs() - b), initial=0.0)), op=MPI.MAX)
+        rhs = diff / COMM.allreduce(float(np.max(np.abs(b), initial=0.0)), op=MPI.MAX)
+        conf.destroy()
+        return mean, rhs
+
+    mean, rhs = errors()
+    assert mean < 1e-6 and rhs < 1e-6, (mean, rhs)
+    monkeypatch.setattr(conformation, "LOG_STRESS_QUADRATURE", 4)
+    mean, rhs = errors()
+    assert mean > 1e-6 and rhs > 1e-6, (mean, rhs)
+
+
 def test_a_run_that_lost_positive_definiteness_says_when():
     """summary.json's min_conformation_eigenvalue and the first time c_min_eigenvalue was ≤ 0."""
     series = {"t": np.array([0.0, 0.5, 1.0, 1.5]), "c_min_eigenvalue": np.array([1.0, 0.3, -0.2, 0.1])}
