@@ -188,6 +188,12 @@ def test_nodal_log_stress_is_the_mean_of_the_nodes_exponentials():
     assert np.trace(stress[False]) < np.trace(stress[True]) - 0.05 * abs(np.trace(stress[True]))
 
 
+def _steep_psi(x: np.ndarray) -> np.ndarray:
+    """A ψ = log c that changes by O(1) across an element of the 6 × 4 mesh of a 1.3 × 0.9 frame
+    (|ψ| up to 1.8; e^ψ varies by a factor of e within an element)."""
+    return np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]) + 0.5, 1.2 * np.cos(4 * x[0] + x[1]), 1.2 * x[0] * x[1] - 0.5])
+
+
 def _exact_mean_polymer_stress(conf: Conformation, fluid, n: int = 24) -> np.ndarray:
     """⟨τ_p(e^ψ_h)⟩ of the bilinear ψ_h on the frame's rectangles, by numpy: n × n Gauss points a
     cell, e^ψ by numpy's eigh (independent of UFL's forms and of the degree bpf integrates at)."""
@@ -226,8 +232,7 @@ def test_pointwise_log_stress_quadrature_is_far_below_the_error_bars(monkeypatch
 
     def errors() -> tuple[float, float]:
         conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, log=True)
-        conf.c.interpolate(lambda x: np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]) + 0.5,
-                                                1.2 * np.cos(4 * x[0] + x[1]), 1.2 * x[0] * x[1] - 0.5]))
+        conf.c.interpolate(_steep_psi)
         exact = _exact_mean_polymer_stress(conf, fluid)
         mean = np.max(np.abs(conf.mean_polymer_stress() - exact)) / np.max(np.abs(exact))
         tau = fluid.polymer_stress(exp_tensor(as_tensor(conf.c)))
@@ -242,6 +247,43 @@ def test_pointwise_log_stress_quadrature_is_far_below_the_error_bars(monkeypatch
     monkeypatch.setattr(conformation, "LOG_STRESS_QUADRATURE", 4)
     mean, rhs = errors()
     assert mean > 1e-6 and rhs > 1e-6, (mean, rhs)
+
+
+@pytest.mark.parametrize("fluid", [OldroydB(0.5, 0.7, 0.8), Giesekus(0.5, 0.7, 0.8, 0.3)], ids=["oldroyd_b", "giesekus"])
+def test_log_rate_quadrature_is_far_below_the_error_bars(monkeypatch, fluid):
+    """The log-conformation's rate (eigenvalues, exponentials) is integrated at ``LOG_QUADRATURE``
+    (8), not at UFL's estimate (35). Its right-hand side (the history terms off, so that only the
+    rate is compared) for the steep ψ and a sheared velocity agrees with the same form at degree
+    30 to 1e-6 relative (measured 5e-10); at degree 4 it does not (measured 2.5e-5)."""
+    import bpf.core.conformation as conformation
+    from dolfinx.fem.petsc import assemble_vector
+
+    frame = Frame(1.3, 0.9, 1.0, 1.0)
+    pb = FrameProblem(COMM, frame, 6, 4)
+
+    def rate(degree: int) -> np.ndarray:
+        monkeypatch.setattr(conformation, "LOG_QUADRATURE", degree)
+        conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, log=True)
+        for f in (conf.c, conf.c_prev, conf._c_star):
+            f.interpolate(_steep_psi)
+        conf._w.interpolate(lambda x: np.vstack([x[1] - 0.45 + 0.3 * np.sin(2 * np.pi * x[0] / 1.3),
+                                                 0.2 * np.cos(2 * np.pi * x[1] / 0.9)]))
+        conf._bdf.value = np.zeros(3)  # no history terms: the rhs is the rate's alone
+        b = assemble_vector(conf._L)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        out = b.array[: b.getLocalSize()].copy()
+        b.destroy()
+        conf.destroy()
+        return out
+
+    def difference(b: np.ndarray, reference: np.ndarray) -> float:
+        return (COMM.allreduce(float(np.max(np.abs(b - reference), initial=0.0)), op=MPI.MAX)
+                / COMM.allreduce(float(np.max(np.abs(reference), initial=0.0)), op=MPI.MAX))
+
+    default = conformation.LOG_QUADRATURE  # what a run uses
+    reference = rate(30)
+    assert difference(rate(default), reference) < 1e-6
+    assert difference(rate(4), reference) > 1e-6
 
 
 def test_a_run_that_lost_positive_definiteness_says_when():
