@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -439,12 +440,6 @@ class Simulation:
         pairs = (("conformation", self.conformation), ("coarse_conformation", self.coarse_conformation))
         return [(name, c) for name, c in pairs if c is not None]
 
-    def _conformation_arrays(self) -> dict[str, np.ndarray]:
-        out = {}
-        for name, c in self._conformations:
-            out.update(c.to_arrays(name))
-        return out
-
     def _held_arrays(self) -> dict[str, np.ndarray]:
         """The held error bars, for the checkpoint (a restart then holds the same values)."""
         if self.held_errors is None:
@@ -480,9 +475,14 @@ class Simulation:
         step is the kinematics' ``dt_prev``)."""
         return {"t": np.array(t), "gap_prev": np.array(np.nan if self.gap_prev is None else self.gap_prev)}
 
-    def _state_arrays(self, t: float) -> dict[str, np.ndarray]:
-        return (self.particles.state.to_arrays() | self._held_arrays() | self._conformation_arrays()
-                | self._clock_arrays(t))
+    def _state(self, t: float) -> Callable[[], dict[str, np.ndarray]]:
+        """The state at t, as the checkpoint's arrays on demand: this rank's copies now (cheap; the
+        run keeps the state each step starts from), the conformations gathered partition
+        independent only when a checkpoint is written (collective). Gathering them every step cost
+        8 ms of a 0.45 s step (ten disks in Oldroyd-B, 48² and its half-resolution mesh)."""
+        arrays = self.particles.state.to_arrays() | self._held_arrays() | self._clock_arrays(t)
+        held = [(name, c, c.snapshot()) for name, c in self._conformations]
+        return lambda: arrays | {k: v for name, c, s in held for k, v in c.to_arrays(name, s).items()}
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
@@ -511,7 +511,7 @@ class Simulation:
         state = self.particles.state
         ck_every = self.case["output"]["checkpoint_every"]
         wall = time.monotonic()
-        k, good = start, (start, self._state_arrays(t))  # the last state a restart can resume from
+        k, good = start, (start, self._state(t))  # the last state a restart can resume from
         est_every = self.case["accuracy"]["estimate_every"]
         written = start - 1  # the last step whose rows are on disk
         with StopSignals() as stop:
@@ -520,7 +520,7 @@ class Simulation:
                 self.check_overlap(t)
                 while True:
                     where = f"at step {k}, t = {t:g}"
-                    good = (k, self._state_arrays(t))
+                    good = (k, self._state(t))
                     if k % ck_every == 0 or k == start:
                         self._checkpoint(checkpoint, *good)
                     sol = self.solve(t, estimate=k % est_every == 0)
@@ -545,7 +545,7 @@ class Simulation:
                         state.wrap(frame, frame.shift(t_next))
                     k, t, where = k + 1, t_next, f"after step {k}"
                     if stop.requested(comm):
-                        self._checkpoint(checkpoint, k, self._state_arrays(t))
+                        self._checkpoint(checkpoint, k, self._state(t))
                         raise Interrupted(f"stopped by {stop.name} after step {k - 1}; "
                                           f"continue with: python3 -m bpf run --restart {out}")
                     if len(self.particles):
@@ -563,8 +563,9 @@ class Simulation:
         summary = self._summary(out, time.monotonic() - wall, start)
         return summary
 
-    def _checkpoint(self, path: Path, step: int, arrays: dict[str, np.ndarray]) -> None:
-        """Write the state ``arrays`` (``Kinematics.to_arrays``) as the restart point of ``step``."""
+    def _checkpoint(self, path: Path, step: int, state: Callable[[], dict[str, np.ndarray]]) -> None:
+        """Write the ``state`` (``_state``) as the restart point of ``step``; collective."""
+        arrays = state()
         if self.comm.rank == 0:
             save_checkpoint(path, step=np.array(step), **arrays)
 

@@ -452,13 +452,20 @@ class Conformation:
 
     # ---- checkpoint ---------------------------------------------------------------------------------
 
-    def to_arrays(self, prefix: str = "conformation") -> dict[str, np.ndarray]:
-        """cᵏ, cᵏ⁻¹ and uᵏ⁻¹ per original cell (partition independent; gathered on every rank)."""
-        out = {f"{prefix}_c": cell_values(self.c), f"{prefix}_c_prev": cell_values(self.c_prev),
-               f"{prefix}_steps": np.array(self.steps_taken), f"{prefix}_log": np.array(self.log)}
-        if self.u_prev is not None:
-            self._u.x.array[:] = self.u_prev
-            out[f"{prefix}_u_prev"] = cell_values(self._u)
+    def snapshot(self) -> tuple:
+        """This rank's copies of what ``to_arrays`` writes, cheap enough to take every step (a run
+        keeps the state each step starts from, to checkpoint it if the step fails)."""
+        return (self.c.x.array.copy(), self.c_prev.x.array.copy(),
+                None if self.u_prev is None else self.u_prev.copy(), self.steps_taken)
+
+    def to_arrays(self, prefix: str = "conformation", snapshot: tuple | None = None) -> dict[str, np.ndarray]:
+        """cᵏ, cᵏ⁻¹ and uᵏ⁻¹ per original cell (partition independent; gathered on every rank, so
+        collective), now or of a ``snapshot``."""
+        c, c_prev, u_prev, steps = self.snapshot() if snapshot is None else snapshot
+        out = {f"{prefix}_c": cell_values(self.c, c), f"{prefix}_c_prev": cell_values(self.c_prev, c_prev),
+               f"{prefix}_steps": np.array(steps), f"{prefix}_log": np.array(self.log)}
+        if u_prev is not None:
+            out[f"{prefix}_u_prev"] = cell_values(self._u, u_prev)
         return out
 
     def from_arrays(self, data, prefix: str = "conformation") -> None:
@@ -523,12 +530,13 @@ def _cell_coordinates(f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return original, dofs, xyz[dofs]
 
 
-def cell_values(f: fem.Function) -> np.ndarray:
-    """(cells, dofs per cell, 2 + block size): each dof's coordinates and values, by original cell
-    index, gathered on every rank (a checkpoint that a different number of ranks can read)."""
+def cell_values(f: fem.Function, array: np.ndarray | None = None) -> np.ndarray:
+    """(cells, dofs per cell, 2 + block size): each dof's coordinates and values (f's, or those of
+    ``array``, a local array of f's space), by original cell index, gathered on every rank (a
+    checkpoint that a different number of ranks can read)."""
     original, dofs, xy = _cell_coordinates(f)
     bs = f.function_space.dofmap.index_map_bs
-    values = f.x.array.reshape(-1, bs)[dofs]
+    values = (f.x.array if array is None else array).reshape(-1, bs)[dofs]
     local = np.concatenate([xy, values], axis=2)
     parts = f.function_space.mesh.comm.allgather((original, local))
     total = sum(len(p[0]) for p in parts)
