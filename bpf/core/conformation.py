@@ -66,9 +66,9 @@ from bpf.fluids.viscoelastic import Viscoelastic
 LOG_QUADRATURE = 8
 #: quadrature degree of the pointwise log stress's forms (τ_p(e^ψ) in the momentum equation, its
 #: mean and its power; ``log_stress = "pointwise"``): UFL's estimate for e^ψ is about degree 20
-#: (100 to 121 points a cell), at which the three took as long as MUMPS (one ellipse, 48²). Over t = 0–3 of an
-#: ellipse at λγ̇ = 1 the bulk stress differs from degree 35's by 5e-11 at 8 (rate 8), 5e-9 at 6
-#: (``scripts/log_quadrature.py``)
+#: (100 to 121 points a cell), at which the three took as long as MUMPS (one ellipse, 48²). Over
+#: t = 0–3 of an ellipse at λγ̇ = 1 the bulk stress differs from degree 35's by 5e-11 at 8 (the
+#: rate at 8 too), 5e-9 at 6 (``scripts/log_quadrature.py``)
 LOG_STRESS_QUADRATURE = 8
 #: (c_xx, c_xy, c_yy) · weights = the components' share of c:T (the off-diagonal counts twice)
 COMPONENT_WEIGHTS = np.array([1.0, 2.0, 1.0])
