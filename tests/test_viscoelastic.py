@@ -194,6 +194,12 @@ def _steep_psi(x: np.ndarray) -> np.ndarray:
     return np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]) + 0.5, 1.2 * np.cos(4 * x[0] + x[1]), 1.2 * x[0] * x[1] - 0.5])
 
 
+def _relative_difference(b: np.ndarray, reference: np.ndarray) -> float:
+    """max |b − reference| / max |reference| over the owned entries of every rank."""
+    return (COMM.allreduce(float(np.max(np.abs(b - reference), initial=0.0)), op=MPI.MAX)
+            / COMM.allreduce(float(np.max(np.abs(reference), initial=0.0)), op=MPI.MAX))
+
+
 def _exact_mean_polymer_stress(conf: Conformation, fluid, n: int = 24) -> np.ndarray:
     """⟨τ_p(e^ψ_h)⟩ of the bilinear ψ_h on the frame's rectangles, by numpy: n × n Gauss points a
     cell, e^ψ by numpy's eigh (independent of UFL's forms and of the degree bpf integrates at)."""
@@ -237,8 +243,7 @@ def test_pointwise_log_stress_quadrature_is_far_below_the_error_bars(monkeypatch
         mean = np.max(np.abs(conf.mean_polymer_stress() - exact)) / np.max(np.abs(exact))
         tau = fluid.polymer_stress(exp_tensor(as_tensor(conf.c)))
         b = assemble_owned(fem.form(-ufl.inner(tau, strain_rate(v)) * ufl.dx(metadata={"quadrature_degree": 30})))
-        diff = COMM.allreduce(float(np.max(np.abs(conf.stokes_rhs() - b), initial=0.0)), op=MPI.MAX)
-        rhs = diff / COMM.allreduce(float(np.max(np.abs(b), initial=0.0)), op=MPI.MAX)
+        rhs = _relative_difference(conf.stokes_rhs(), b)
         conf.destroy()
         return mean, rhs
 
@@ -276,14 +281,10 @@ def test_log_rate_quadrature_is_far_below_the_error_bars(monkeypatch, fluid):
         conf.destroy()
         return out
 
-    def difference(b: np.ndarray, reference: np.ndarray) -> float:
-        return (COMM.allreduce(float(np.max(np.abs(b - reference), initial=0.0)), op=MPI.MAX)
-                / COMM.allreduce(float(np.max(np.abs(reference), initial=0.0)), op=MPI.MAX))
-
     default = conformation.LOG_QUADRATURE  # what a run uses
     reference = rate(30)
-    assert difference(rate(default), reference) < 1e-6
-    assert difference(rate(4), reference) > 1e-6
+    assert _relative_difference(rate(default), reference) < 1e-6
+    assert _relative_difference(rate(4), reference) > 1e-6
 
 
 def test_a_run_that_lost_positive_definiteness_says_when():
