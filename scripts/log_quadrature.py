@@ -3,9 +3,10 @@ reference, and what each setting costs, run in turns in one process.
 
 Evolving ψ = log c, the conformation's rate and (with ``log_stress = "pointwise"``) the polymer
 stress τ_p(e^ψ) are no polynomials, and UFL's estimates for them are degree 35 (324 points a
-cell) and about 20 (100 to 121 points). bpf integrates them at ``LOG_QUADRATURE`` and ``LOG_STRESS_QUADRATURE``
-(`bpf/core/conformation.py`); this script sets both module constants before each Simulation is
-built and compares ⟨σ_xy⟩, N1 and the polymer's ⟨τ_xy⟩ over every row of the run.
+cell) and about 20 (100 to 121 points). bpf integrates them at ``LOG_QUADRATURE`` and
+``LOG_STRESS_QUADRATURE`` (`bpf/core/conformation.py`); this script sets both module constants
+before each Simulation is built and compares ⟨σ_xy⟩, N1 and the polymer's ⟨τ_xy⟩ over every row
+of the run.
 
     docker/run python3 scripts/log_quadrature.py --nx 32 --t-end 3 --rounds 2
     docker/run python3 scripts/log_quadrature.py --nx 48 --t-end 0.5 --rounds 4 --settings 8,20 8,8
@@ -18,7 +19,6 @@ The order of the settings alternates from round to round, so that each sees the 
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -27,6 +27,7 @@ import bpf  # noqa: F401  (first: under mpirun it sets one BLAS thread per rank 
 import bpf.core.conformation as conformation
 import numpy as np
 from bpf.app.case import validate
+from bpf.app.io import read_series
 from bpf.app.simulation import Simulation
 from mpi4py import MPI
 
@@ -55,9 +56,8 @@ def run(setting: tuple[int, int], spec: dict, out: Path) -> tuple[float, np.ndar
     start = time.perf_counter()
     sim.run(out, progress=False)
     seconds = time.perf_counter() - start
-    with (out / "bulk.csv").open(newline="") as f:
-        rows = list(csv.DictReader(f))
-    return seconds, np.array([[float(r[c]) for c in COLUMNS] for r in rows])
+    series = read_series(out / "bulk.csv")
+    return seconds, np.stack([series[c] for c in COLUMNS], axis=1)
 
 
 def main() -> None:

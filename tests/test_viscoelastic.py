@@ -261,7 +261,7 @@ def test_log_rate_quadrature_is_far_below_the_error_bars(monkeypatch, fluid):
     rate is compared) for the steep ψ and a sheared velocity agrees with the same form at degree
     30 to 1e-6 relative (measured 5e-10); at degree 4 it does not (measured 2.5e-5)."""
     import bpf.core.conformation as conformation
-    from dolfinx.fem.petsc import assemble_vector
+    from bpf.core.blocks import assemble_owned
 
     frame = Frame(1.3, 0.9, 1.0, 1.0)
     pb = FrameProblem(COMM, frame, 6, 4)
@@ -274,10 +274,7 @@ def test_log_rate_quadrature_is_far_below_the_error_bars(monkeypatch, fluid):
         conf._w.interpolate(lambda x: np.vstack([x[1] - 0.45 + 0.3 * np.sin(2 * np.pi * x[0] / 1.3),
                                                  0.2 * np.cos(2 * np.pi * x[1] / 0.9)]))
         conf._bdf.value = np.zeros(3)  # no history terms: the rhs is the rate's alone
-        b = assemble_vector(conf._L)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        out = b.array[: b.getLocalSize()].copy()
-        b.destroy()
+        out = assemble_owned(conf._L)
         conf.destroy()
         return out
 
