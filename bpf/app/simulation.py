@@ -481,8 +481,8 @@ class Simulation:
         independent only when a checkpoint is written (collective). Gathering them every step cost
         8 ms of a 0.45 s step (ten disks in Oldroyd-B, 48² and its half-resolution mesh)."""
         arrays = self.particles.state.to_arrays() | self._held_arrays() | self._clock_arrays(t)
-        held = [(name, c, c.snapshot()) for name, c in self._conformations]
-        return lambda: arrays | {k: v for name, c, s in held for k, v in c.to_arrays(name, s).items()}
+        snapshots = [(name, c, c.snapshot()) for name, c in self._conformations]
+        return lambda: arrays | {k: v for name, c, s in snapshots for k, v in c.to_arrays(name, s).items()}
 
     def run(self, out: Path, progress: bool = True, restart: bool = False) -> dict[str, Any]:
         """Run steps k = 0..K, writing bulk.csv (and particles.csv) row by row into ``out``.
