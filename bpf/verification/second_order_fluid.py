@@ -29,22 +29,31 @@ from dolfinx import fem
 import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from mpi4py import MPI
 
-__all__ = ["convected_strain_rate", "sample_time", "particle_shares"]
+__all__ = ["ConvectedStrainRate", "convected_strain_rate", "sample_time", "particle_shares"]
 
 
-def _mean(expr, comm: MPI.Comm, area: float) -> float:
-    return comm.allreduce(fem.assemble_scalar(fem.form(expr * ufl.dx(metadata={"quadrature_degree": 6}))),
-                          op=MPI.SUM) / area
+class ConvectedStrainRate:
+    """M = (1/|Ω|) ∫_Ω (∇u·D + D·∇uᵀ − 2αD·D) dA over the whole mesh (2×2, all ranks), for velocities
+    of the space ``V``: the three forms are compiled once, on a copy of the velocity."""
+
+    def __init__(self, V: fem.FunctionSpace, area: float, mobility: float = 0.0):
+        self._u = fem.Function(V)
+        L = ufl.grad(self._u)
+        D = ufl.sym(L)
+        M = L * D + D * L.T - 2.0 * mobility * D * D
+        dx = ufl.dx(metadata={"quadrature_degree": 6})
+        self._forms = [fem.form(M[i, j] * dx) for i, j in ((0, 0), (0, 1), (1, 1))]
+        self._comm, self._area = V.mesh.comm, float(area)
+
+    def __call__(self, u: fem.Function) -> np.ndarray:
+        self._u.x.array[:] = u.x.array
+        m = [self._comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) / self._area for f in self._forms]
+        return np.array([[m[0], m[1]], [m[1], m[2]]])
 
 
 def convected_strain_rate(u: fem.Function, area: float, mobility: float = 0.0) -> np.ndarray:
-    """M = (1/|Ω|) ∫_Ω (∇u·D + D·∇uᵀ − 2αD·D) dA over the whole mesh (2×2, all ranks)."""
-    L = ufl.grad(u)
-    D = ufl.sym(L)
-    M = L * D + D * L.T - 2.0 * mobility * D * D
-    comm = u.function_space.mesh.comm
-    m = [_mean(M[i, j], comm, area) for i, j in ((0, 0), (0, 1), (1, 1))]
-    return np.array([[m[0], m[1]], [m[1], m[2]]])
+    """M of one velocity (:class:`ConvectedStrainRate` compiles its forms for it)."""
+    return ConvectedStrainRate(u.function_space, area, mobility)(u)
 
 
 def sample_time(delta: float, warmup: float, frame) -> float:
@@ -69,17 +78,24 @@ def particle_shares(case: dict, shifts, warmup: float, out, comm: MPI.Comm = MPI
     must divide the sample times and λ."""
     from bpf.app.simulation import Simulation
 
-    rows: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # step → ⟨τ_p⟩, M, Θ
+    rows: dict[int, tuple[np.ndarray, np.ndarray | None, np.ndarray]] = {}  # step → ⟨τ_p⟩, M, Θ
+    wanted: dict[int, bool] = {}  # the steps sampled → whether M is needed there (not at t + λ alone)
 
     class Recorded(Simulation):
         def solve(self, t: float, estimate: bool = True):
             step = super().solve(t, estimate)
-            rows[int(round(t / self.dt))] = (step.polymer, convected_strain_rate(step.u, self.frame.area, self.fluid.alpha),
-                                             np.array(self.particles.state.theta, dtype=float))
+            k = int(round(t / self.dt))
+            if k in wanted:
+                rows[k] = (step.polymer, rate(step.u) if wanted[k] else None, np.array(self.particles.state.theta, dtype=float))
             return step
 
     sim = Recorded(case, comm)
     fluid, frame, dt = sim.fluid, sim.frame, sim.dt
+    rate = ConvectedStrainRate(sim.problem.V, frame.area, fluid.alpha)
+    for delta in shifts:
+        t = sample_time(float(delta), warmup, frame)
+        wanted[int(round(t / dt))] = True
+        wanted.setdefault(int(round((t + fluid.lam) / dt)), False)
     sim.run(out, progress=False)
     gdot, lam = frame.shear_rate, fluid.lam
     scale = 2 * fluid.eta_p * lam * gdot**2
