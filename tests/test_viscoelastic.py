@@ -284,6 +284,50 @@ def test_log_rate_quadrature_is_far_below_the_error_bars(monkeypatch, fluid):
     assert _relative_difference(rate(4), reference) > 1e-6
 
 
+@pytest.mark.parametrize("fluid, options", [(OldroydB(0.5, 0.7, 0.8), {}), (Giesekus(0.5, 0.7, 0.8, 0.3), {}),
+                                            (OldroydB(0.5, 0.7, 0.8), {"projected_gradient": True}),
+                                            (Giesekus(0.5, 0.7, 0.8, 0.3), {"log": True, "implicit_relaxation": True})],
+                         ids=["oldroyd_b", "giesekus", "projected_gradient", "log_implicit"])
+def test_polynomial_quadrature_of_the_constitutive_equation_is_exact(monkeypatch, fluid, options):
+    """The constitutive equation's polynomial terms (time derivative, advection by the Q2 velocity;
+    for evolving c the stretching and the linearised relaxation) are integrated at
+    ``POLYNOMIAL_QUADRATURE`` (4: degree 4 in each direction on the frame's rectangles). Its DG
+    matrix and right-hand side (history on, a steep c or ψ, a sheared velocity with a
+    biquadratic disturbance, L ≠ H) equal those at degree 30 to round-off (1e-12 relative; measured
+    2e-15 to 3.5e-15); at degree 2 (Gauss 2 × 2, exact to degree 3 only) they do not (must exceed
+    1e-6; the matrix's measured 1e-3)."""
+    from dolfinx.fem.petsc import assemble_matrix
+    import bpf.core.conformation as conformation
+    from bpf.core.blocks import assemble_owned
+
+    frame = Frame(1.3, 0.9, 1.0, 1.0)
+    pb = FrameProblem(COMM, frame, 6, 4)
+
+    def assembled(degree: int) -> tuple[np.ndarray, np.ndarray]:
+        monkeypatch.setattr(conformation, "POLYNOMIAL_QUADRATURE", degree)
+        conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, **options)
+        for f in (conf.c, conf.c_prev, conf._c_star):
+            f.interpolate(_steep_psi)
+        wave = lambda x: np.sin(2 * np.pi * x[0] / 1.3) * np.cos(2 * np.pi * x[1] / 0.9)  # noqa: E731
+        conf._w.interpolate(lambda x: np.vstack([x[1] - 0.45 + 0.3 * wave(x), 0.2 * wave(x)]))
+        if conf.gradient is not None:
+            conf.gradient.project(0.3)
+        conf._bdf.value = np.array([1.5, -2.0, 0.5]) / 0.05
+        A = assemble_matrix(conf._a)
+        A.assemble()
+        _, _, values = A.getValuesCSR()  # the same pattern at every degree (the same form)
+        out = values.copy(), assemble_owned(conf._L)
+        A.destroy()
+        conf.destroy()
+        return out
+
+    default = conformation.POLYNOMIAL_QUADRATURE  # what a run uses (read before the patches)
+    reference, at_default, low = assembled(30), assembled(default), assembled(2)
+    for k in range(2):
+        assert _relative_difference(at_default[k], reference[k]) < 1e-12
+    assert max(_relative_difference(low[k], reference[k]) for k in range(2)) > 1e-6
+
+
 def test_a_run_that_lost_positive_definiteness_says_when():
     """summary.json's min_conformation_eigenvalue and the first time c_min_eigenvalue was ≤ 0."""
     series = {"t": np.array([0.0, 0.5, 1.0, 1.5]), "c_min_eigenvalue": np.array([1.0, 0.3, -0.2, 0.1])}

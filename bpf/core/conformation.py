@@ -70,6 +70,12 @@ LOG_QUADRATURE = 8
 #: t = 0–3 of an ellipse at λγ̇ = 1 the bulk stress differs from degree 35's by 5e-11 at 8 (the
 #: rate at 8 too), 5e-9 at 6 (``scripts/log_quadrature.py``)
 LOG_STRESS_QUADRATURE = 8
+#: quadrature degree of the constitutive equation's polynomial terms (the time derivative and the
+#: advection, and for evolving c its stretching and relaxation): degree 4 in each direction (Q2
+#: velocity × Q1 c × Q1 test) on the frame's rectangles, exact with Gauss 3 × 3. UFL estimates 6
+#: for them (16 points), and inside the log rate's measure they had 25; assembling the DG matrix
+#: (48², log c) took 0.84× as long at 4 (``.scratch`` probe, 2026-12-24), the matrix changed by 2e-15
+POLYNOMIAL_QUADRATURE = 4
 #: (c_xx, c_xy, c_yy) · weights = the components' share of c:T (the off-diagonal counts twice)
 COMPONENT_WEIGHTS = np.array([1.0, 2.0, 1.0])
 #: Gauss points per boundary segment: the inflow weight max(−u·n, 0) is not a polynomial, so more
@@ -230,15 +236,17 @@ class Conformation:
         a0, a1, a2 = self._bdf[0], self._bdf[1], self._bdf[2]
         c_n, c_nm1, c_star = as_tensor(self.c), as_tensor(self.c_prev), as_tensor(self._c_star)
         history = a0 * C + a1 * c_n + a2 * c_nm1 + ufl.dot(ufl.grad(C), w)
+        dx_polynomial = ufl.dx(metadata={"quadrature_degree": POLYNOMIAL_QUADRATURE})
         if self.log:  # ψ: advection implicit, the rest explicit at (ψ*, u*) (the relaxation linearised)
             rate = log_rate(c_star, grad_w, fluid)
             if implicit_relaxation:
                 rate = rate + relaxation_jacobian(c_star, C - c_star, fluid)
-            F = ufl.inner(history - rate, T) * ufl.dx(metadata={"quadrature_degree": LOG_QUADRATURE})
+            F = (ufl.inner(history, T) * dx_polynomial
+                 - ufl.inner(rate, T) * ufl.dx(metadata={"quadrature_degree": LOG_QUADRATURE}))
             self.tensor = as_tensor(self._nodal) if self._nodal is not None else exp_tensor(c_n)
         else:
             stretch = grad_w * C + C * grad_w.T
-            F = ufl.inner(history - stretch + fluid.relaxation(C, c_star) / fluid.lam, T) * ufl.dx
+            F = ufl.inner(history - stretch + fluid.relaxation(C, c_star) / fluid.lam, T) * dx_polynomial
             self.tensor = c_n
         un = ufl.dot(w("+"), n("+"))  # the inflow side of an interior facet gets |u·n| (c − c_ext)
         jump = C("+") - C("-")
