@@ -426,36 +426,35 @@ class Conformation:
     def boundary_blocks(self, shift: float) -> tuple[PETSc.Mat, PETSc.Mat]:
         """The frame edges' inflow terms Σ ∫ |u*·n| (c − c_ext):T over Γ1..Γ4 (distributed AIJ), in
         two parts: c's, on each edge cell's own dofs (inside the DG matrix's pattern), and c_ext's,
-        on the dofs of its image across the periodic edge (outside it)."""
-        edges = list(zip(self._sides, self._side_rows, self._side_u))
-        for e in sliding_edges(self.frame, self.nx, shift):
-            edges.append((e, (self._evaluate_c.rows(e.own), self._evaluate_c.rows(e.image)), e.own))
-        parts: tuple[list, list] = ([], [])  # (rows, cols, vals) of the own and the image part
+        on the dofs of its image across the periodic edge (outside it). Γ3's points are Γ1's
+        exterior points and back, so each sliding edge is located once; the three components share
+        one node coupling (weighted by ``COMPONENT_WEIGHTS``)."""
+        top, bottom = sliding_edges(self.frame, self.nx, shift)
+        c_top, c_bottom = self._evaluate_c.rows(top.own), self._evaluate_c.rows(bottom.own)
+        edges = [*zip(self._sides, self._side_rows, self._side_u),
+                 (top, (c_top, c_bottom), self._evaluate_u.located(top.own)),
+                 (bottom, (c_bottom, c_top), self._evaluate_u.located(bottom.own))]
+        parts: tuple[list, list] = ([], [])  # (row, column, value) node couplings of the own and the image part
         for edge, (own, image), at in edges:
             un = self._evaluate_u.values(at, self._w) @ edge.normal
             inflow = edge.weights * np.maximum(-un, 0.0)
             keep = inflow > 0
             if not np.any(keep):
                 continue
-            a = inflow[keep]
-            phi, nodes = own.values[keep], own.nodes[keep]
-            psi, image_nodes = image.values[keep], image.nodes[keep]
-            for part, basis, col_nodes, sign in ((parts[0], phi, nodes, 1.0), (parts[1], psi, image_nodes, -1.0)):
+            a, phi, nodes = inflow[keep], own.values[keep], own.nodes[keep]
+            for part, basis, col_nodes, sign in ((parts[0], phi, nodes, 1.0),
+                                                 (parts[1], image.values[keep], image.nodes[keep], -1.0)):
                 v = sign * a[:, None, None] * phi[:, :, None] * basis[:, None, :]  # (q, i, j)
-                r = np.broadcast_to(nodes[:, :, None], v.shape)
-                c = np.broadcast_to(col_nodes[:, None, :], v.shape)
-                for comp in range(3):
-                    part.append((3 * r.ravel() + comp, 3 * c.ravel() + comp, COMPONENT_WEIGHTS[comp] * v.ravel()))
-        n = self._layout[1]
+                part.append((np.broadcast_to(nodes[:, :, None], v.shape).ravel(),
+                             np.broadcast_to(col_nodes[:, None, :], v.shape).ravel(), v.ravel()))
+        n = self._layout[1] // 3
+        components = sp.diags(COMPONENT_WEIGHTS)
         blocks = []
         for part in parts:
-            if part:
-                rows, cols, vals = (np.concatenate(x) for x in zip(*part))
-                M = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
-            else:
-                M = sp.csr_matrix((n, n))
-            M.sum_duplicates()
-            blocks.append(petsc_aij(M, self._layout, self._layout, self.comm))
+            rows, cols, vals = ((np.concatenate(x) for x in zip(*part)) if part else
+                                (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)))
+            nodal = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))  # duplicates summed
+            blocks.append(petsc_aij(sp.kron(nodal, components, format="csr"), self._layout, self._layout, self.comm))
         return blocks[0], blocks[1]
 
     # ---- checkpoint ---------------------------------------------------------------------------------
