@@ -328,6 +328,22 @@ def test_polynomial_quadrature_of_the_constitutive_equation_is_exact(monkeypatch
     assert max(_relative_difference(low[k], reference[k]) for k in range(2)) > 1e-6
 
 
+def test_with_components_expands_a_node_coupling_to_the_interleaved_components():
+    """The inflow blocks' dof matrix from their node coupling (duplicates summed, empty rows kept)
+    equals the Kronecker product with diag(COMPONENT_WEIGHTS) exactly."""
+    import scipy.sparse as sp
+    from bpf.core.conformation import COMPONENT_WEIGHTS, with_components
+
+    rng = np.random.default_rng(3)
+    rows, cols = rng.integers(0, 7, 40), rng.integers(0, 9, 40)
+    rows[rows == 4] = 5  # node 4 couples to nothing
+    nodal = sp.csr_matrix((rng.standard_normal(40), (rows, cols)), shape=(9, 9))
+    expected = sp.kron(nodal, sp.diags(COMPONENT_WEIGHTS), format="csr")
+    got = with_components(nodal.copy())
+    assert got.shape == (27, 27) and got.has_sorted_indices
+    assert abs(got - expected).max() == 0.0 and got.nnz == expected.nnz
+
+
 def test_a_run_that_lost_positive_definiteness_says_when():
     """summary.json's min_conformation_eigenvalue and the first time c_min_eigenvalue was ≤ 0."""
     series = {"t": np.array([0.0, 0.5, 1.0, 1.5]), "c_min_eigenvalue": np.array([1.0, 0.3, -0.2, 0.1])}

@@ -448,13 +448,12 @@ class Conformation:
                 part.append((np.broadcast_to(nodes[:, :, None], v.shape).ravel(),
                              np.broadcast_to(col_nodes[:, None, :], v.shape).ravel(), v.ravel()))
         n = self._layout[1] // 3
-        components = sp.diags(COMPONENT_WEIGHTS)
         blocks = []
         for part in parts:
             rows, cols, vals = ((np.concatenate(x) for x in zip(*part)) if part else
                                 (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)))
-            nodal = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))  # duplicates summed
-            blocks.append(petsc_aij(sp.kron(nodal, components, format="csr"), self._layout, self._layout, self.comm))
+            nodal = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+            blocks.append(petsc_aij(with_components(nodal), self._layout, self._layout, self.comm))
         return blocks[0], blocks[1]
 
     # ---- checkpoint ---------------------------------------------------------------------------------
@@ -507,6 +506,18 @@ class _SumOperator:
     def mult(self, mat: PETSc.Mat, x: PETSc.Vec, y: PETSc.Vec) -> None:
         self.A.mult(x, y)
         self.B.multAdd(x, y, y)
+
+
+def with_components(nodal: sp.csr_matrix) -> sp.csr_matrix:
+    """The dof matrix of a node coupling: entry (3i + k, 3j + k) is COMPONENT_WEIGHTS[k] · nodal[i, j]
+    (c's components interleaved by node), built from the canonical CSR directly."""
+    nodal.sum_duplicates()  # sorted columns, each once
+    n, per_row = nodal.shape[0], np.diff(nodal.indptr)
+    indptr = np.concatenate([[0], np.cumsum(np.repeat(per_row, 3))])
+    row = np.repeat(np.arange(3 * n), np.repeat(per_row, 3))  # the dof row of every new entry
+    node, k = np.divmod(row, 3)
+    entry = nodal.indptr[node] + np.arange(len(row)) - indptr[row]  # its entry of the node row
+    return sp.csr_matrix((nodal.data[entry] * COMPONENT_WEIGHTS[k], 3 * nodal.indices[entry] + k, indptr), shape=(3 * n, 3 * n))
 
 
 def symmetric_eigenvalues(xx: np.ndarray, xy: np.ndarray, yy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
