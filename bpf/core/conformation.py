@@ -510,7 +510,8 @@ class _SumOperator:
 
 def with_components(nodal: sp.csr_matrix) -> sp.csr_matrix:
     """The dof matrix of a node coupling: entry (3i + k, 3j + k) is COMPONENT_WEIGHTS[k] · nodal[i, j]
-    (c's components interleaved by node), built from the canonical CSR directly."""
+    (c's components interleaved by node), built from the canonical CSR directly (``nodal`` is made
+    canonical in place: duplicates summed, columns sorted)."""
     nodal.sum_duplicates()  # sorted columns, each once
     n, per_row = nodal.shape[0], np.diff(nodal.indptr)
     indptr = np.concatenate([[0], np.cumsum(np.repeat(per_row, 3))])

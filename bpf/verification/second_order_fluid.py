@@ -29,7 +29,7 @@ from dolfinx import fem
 import bpf.core.jit  # noqa: F401  (a form another process compiles is waited for)
 from mpi4py import MPI
 
-__all__ = ["ConvectedStrainRate", "convected_strain_rate", "sample_time", "particle_shares"]
+__all__ = ["ConvectedStrainRate", "sample_time", "particle_shares"]
 
 
 class ConvectedStrainRate:
@@ -49,11 +49,6 @@ class ConvectedStrainRate:
         self._u.x.array[:] = u.x.array
         m = [self._comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) / self._area for f in self._forms]
         return np.array([[m[0], m[1]], [m[1], m[2]]])
-
-
-def convected_strain_rate(u: fem.Function, area: float, mobility: float = 0.0) -> np.ndarray:
-    """M of one velocity (:class:`ConvectedStrainRate` compiles its forms for it)."""
-    return ConvectedStrainRate(u.function_space, area, mobility)(u)
 
 
 def sample_time(delta: float, warmup: float, frame) -> float:
