@@ -152,20 +152,24 @@ def test_periodic_pair_faces_nodes_and_refuses_a_mesh_that_is_not_periodic(probl
         periodic_pair(problem.V, FRAME.length - problem.h / 4, tol)
 
 
-@pytest.mark.parametrize("affine", [True, False])
-def test_point_evaluation_is_exact_for_a_q2_field(affine):
+@pytest.mark.parametrize("affine, grid", [(True, True), (False, True), (True, False)])
+def test_point_evaluation_is_exact_for_a_q2_field(affine, grid):
     """bpf.core.pointeval at random points of a 1.3 × 0.7 frame (and on its edges): a quadratic
     field interpolated into Q2 is evaluated exactly (to round-off) by ``values`` and by the rows'
     Σ φ_j u_j, each point once over the ranks, and at points ``located`` once after the field
-    changed; with the parallelogram cells' exact pull-back and with the general Newton one."""
+    changed; with the parallelogram cells' exact pull-back and with the general Newton one, and
+    with the points located by the structured grid's arithmetic and by dolfinx's tree."""
     from dolfinx import fem
 
     pb = FrameProblem(COMM, Frame(1.3, 0.7, 1.0, 1.0), 12, 7)
     ev = pb.evaluator
-    assert ev._affine is not None  # the frame mesh's cells are rectangles
-    saved = ev._affine
+    assert ev._affine is not None and ev._grid is not None  # the frame mesh's cells are equal rectangles
+    assert ev._grid.local.shape == (7, 12) and np.allclose(ev._grid.h, (1.3 / 12, 0.1))
+    saved = ev._affine, ev._grid
     if not affine:
         ev._affine = None
+    if not grid:
+        ev._grid = None
     try:
         u = fem.Function(pb.V)
         u.interpolate(lambda x: np.vstack([1 + x[0] ** 2 - 2 * x[0] * x[1], x[1] ** 2 + 3 * x[0]]))
@@ -182,5 +186,35 @@ def test_point_evaluation_is_exact_for_a_q2_field(affine):
         at = ev.located(points)  # fixed points, tabulated once: the field may change afterwards
         u.x.array[:] *= -2.0
         assert np.max(np.abs(ev.values(at, u) + 2 * exact)) < 1e-12
+        with pytest.raises(ValueError, match="points outside the mesh"):
+            ev.rows(np.array([[0.5, 0.35], [1.3 + 1e-6, 0.2]]))
     finally:
-        ev._affine = saved
+        ev._affine, ev._grid = saved
+
+
+@pytest.mark.parametrize("L, H, nx, ny", [(1.3, 0.7, 12, 7), (1.0, 1.0, 48, 48), (3.0, 1.0, 128, 32)])
+def test_structured_grid_cells_contain_their_points_and_each_has_one_owner(L, H, nx, ny):
+    """The frame mesh is found to be a grid (its vertices lie off the lattice by ~1e-12 of the
+    frame, several times an ulp of the element size); the grid's cell of a point (random points,
+    points on the element lines and the frame's corners) is an owned cell whose box contains it,
+    on the rank that owns it and on no other; a mesh that is not a tiling of equal rectangles
+    (one vertex moved) falls back to the tree."""
+    from bpf.core.pointeval import PointEvaluator
+
+    pb = FrameProblem(COMM, Frame(L, H, 1.0, 1.0), nx, ny)
+    grid = pb.evaluator._grid
+    assert grid is not None and grid.local.shape == (ny, nx)
+    rng = np.random.default_rng(2)
+    lines = np.column_stack([np.repeat(np.arange(nx + 1) * L / nx, ny + 1), np.tile(np.arange(ny + 1) * H / ny, nx + 1)])
+    points = np.vstack([rng.uniform(0, 1, (200, 2)) * (L, H), lines])
+    cells, owner = grid.cells(points)
+    mine = owner == COMM.rank
+    assert np.all(cells[mine] >= 0) and np.all(cells[~mine] == -1)
+    assert np.all(COMM.allreduce(mine.astype(int)) == 1)  # exactly one rank each
+    x = pb.mesh.geometry.x[pb.mesh.geometry.dofmap[cells[mine]]][..., :2]
+    tol = 1e-10 * L  # the mesh's vertices lie off the lattice by ~1e-12 (the grid's own tolerance)
+    assert np.all((x.min(axis=1) - tol <= points[mine]) & (points[mine] <= x.max(axis=1) + tol))
+    assert np.all(grid.cells(np.array([[-1e-6, 0.3 * H], [0.4 * L, H + 1e-6]]))[1] == COMM.size)
+
+    pb.mesh.geometry.x[0, :2] += 0.01 * pb.h  # no longer equal rectangles (nor parallelograms)
+    assert PointEvaluator(pb.V)._grid is None

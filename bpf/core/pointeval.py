@@ -1,8 +1,11 @@
 """Point evaluation of the Q2 velocity basis at arbitrary points, MPI-safe and vectorised.
 
 Used by the rigid-ring collocation rows (eq. 20) and by the velocity gauge. Every rank receives the
-same rows: each point is evaluated by exactly one rank (the lowest that owns a cell containing it),
-so a point on a partition boundary yields one row, not two.
+same rows: each point is evaluated by exactly one rank, so a point on a partition boundary yields
+one row, not two. On the frame's structured mesh a point's cell is found by arithmetic
+(``StructuredGrid``: its column and row, the same cell on any number of ranks, evaluated by that
+cell's owner, with no communication); on another mesh by dolfinx's bounding-box tree, evaluated by
+the lowest rank that owns a cell containing it.
 """
 
 from __future__ import annotations
@@ -41,6 +44,32 @@ class LocatedPoints:
     owner: np.ndarray  # the evaluating rank of every point
 
 
+@dataclass(frozen=True)
+class StructuredGrid:
+    """Equal axis-aligned rectangles h tiling [origin, origin + shape·h]: the cell of column i and
+    row j is ``local[j, i]`` on this rank (−1 if another's) and owned by rank ``owner[j, i]``."""
+
+    origin: np.ndarray
+    h: np.ndarray
+    local: np.ndarray
+    owner: np.ndarray
+    tol: float
+    nobody: int  # the owner of a point outside (the communicator's size)
+
+    def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(local cell or −1, owning rank) of each point; a point on a line between cells goes to
+        the cell above or right of it, one outside the rectangle (by more than ``tol``) to no rank
+        (owner ``nobody``)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        rows, cols = self.local.shape
+        x = (points - self.origin) / self.h
+        inside = np.all((points >= self.origin - self.tol) & (points <= self.origin + self.h * (cols, rows) + self.tol), axis=1)
+        i = np.clip(np.floor(x[:, 0]).astype(np.int64), 0, cols - 1)
+        j = np.clip(np.floor(x[:, 1]).astype(np.int64), 0, rows - 1)
+        return (np.where(inside, self.local[j, i], -1).astype(np.int32),
+                np.where(inside, self.owner[j, i], self.nobody).astype(np.int32))
+
+
 class PointEvaluator:
     """Locates points in the owned cells of a mesh and tabulates the velocity basis there."""
 
@@ -64,6 +93,7 @@ class PointEvaluator:
         )
         self._cell_nodes = local_to_global[V.dofmap.list]
         self._affine = self._affine_maps()
+        self._grid = self._structured_grid(n_owned)
 
     def _affine_maps(self) -> tuple[np.ndarray, np.ndarray] | None:
         """x₀ and J⁻¹ of every cell when all are parallelograms with a degree-1 map (the structured
@@ -81,8 +111,44 @@ class PointEvaluator:
             return None
         return nodes[:, 0].copy(), np.linalg.inv(np.stack([e1, e2], axis=-1))
 
+    def _structured_grid(self, n_owned: int) -> StructuredGrid | None:
+        """The cells by column and row when they are equal axis-aligned rectangles tiling a
+        rectangle (the frame mesh), else None. Collective: every rank takes the same branch."""
+        comm = self.comm
+        nodes = self._x[self._geom_dofs[:n_owned]] if self._affine is not None else np.zeros((0, 4, 2))
+        low, high = nodes.min(axis=1), nodes.max(axis=1)  # each cell's bounding box, (cells, 2)
+        bounds = np.concatenate([(high - low).max(axis=0, initial=0.0), (-low).max(axis=0, initial=-np.inf),
+                                 high.max(axis=0, initial=-np.inf)])
+        comm.Allreduce(MPI.IN_PLACE, bounds, op=MPI.MAX)
+        size, origin, far = bounds[:2], -bounds[2:4], bounds[4:]
+        rect = self._affine is not None and bool(np.all(size > 0)) and bool(np.all(np.isfinite(origin)))
+        index = np.rint((low - origin) / np.where(size > 0, size, 1.0)) if rect else np.zeros((0, 2))
+        top = index.max(axis=0, initial=0).astype(np.int64)
+        comm.Allreduce(MPI.IN_PLACE, top, op=MPI.MAX)
+        h = (far - origin) / (top + 1) if rect else size
+        # the mesh generator's vertices lie off the lattice by ~1e-12 of the frame
+        tol = 1e-10 * float(np.max(np.abs(np.concatenate([origin, far])))) if rect else 0.0
+        if rect:  # every vertex a corner of its cell's box, every box h, on the lattice origin + index·h
+            corner = (np.abs(nodes - low[:, None]) <= tol) | (np.abs(nodes - high[:, None]) <= tol)
+            rect = (bool(np.all(corner)) and bool(np.all(np.abs(high - low - h) <= tol))
+                    and bool(np.all(np.abs(low - origin - index * h) <= tol)))
+        if not comm.allreduce(rect, op=MPI.LAND):
+            return None
+        col, row = index[:, 0].astype(np.int64), index[:, 1].astype(np.int64)
+        local = np.full((top[1] + 1, top[0] + 1), -1, dtype=np.int32)  # (rows, columns)
+        local[row, col] = np.arange(n_owned, dtype=np.int32)
+        claim = np.full(local.shape, comm.size, dtype=np.int32)
+        claim[row, col] = comm.rank
+        owner = np.empty_like(claim)
+        comm.Allreduce(claim, owner, op=MPI.MIN)
+        if np.any(owner == comm.size) or comm.allreduce(n_owned) != owner.size:  # a hole, or cells on top of each other
+            return None
+        return StructuredGrid(origin, h, local, owner, tol, comm.size)
+
     def locate(self, points: np.ndarray) -> np.ndarray:
         """Local index of an owned cell containing each point, −1 where none on this rank."""
+        if self._grid is not None:
+            return self._grid.cells(points)[0]
         pts = np.zeros((len(points), 3))
         pts[:, : points.shape[1]] = points
         candidates = geometry.compute_collisions_points(self._tree, pts)
@@ -116,10 +182,13 @@ class PointEvaluator:
     def _owners(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Local cells and the evaluating (lowest owning) rank of every point."""
         comm = self.comm
-        cells = self.locate(points)
-        claim = np.where(cells >= 0, comm.rank, comm.size).astype(np.int32)
-        owner = np.empty_like(claim)
-        comm.Allreduce(claim, owner, op=MPI.MIN)
+        if self._grid is not None:  # the cell (column, row) of a point, and its owner, by arithmetic
+            cells, owner = self._grid.cells(points)
+        else:
+            cells = self.locate(points)
+            claim = np.where(cells >= 0, comm.rank, comm.size).astype(np.int32)
+            owner = np.empty_like(claim)
+            comm.Allreduce(claim, owner, op=MPI.MIN)
         if np.any(owner == comm.size):
             bad = points[owner == comm.size]
             raise ValueError(f"points outside the mesh: {bad[:5].tolist()}")
