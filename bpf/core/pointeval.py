@@ -180,7 +180,8 @@ class PointEvaluator:
         return X
 
     def _owners(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Local cells and the evaluating (lowest owning) rank of every point."""
+        """Local cells and the evaluating rank of every point (the grid cell's owner; on another
+        mesh the lowest rank owning a cell that contains it)."""
         comm = self.comm
         if self._grid is not None:  # the cell (column, row) of a point, and its owner, by arithmetic
             cells, owner = self._grid.cells(points)
