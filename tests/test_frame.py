@@ -194,11 +194,12 @@ def test_point_evaluation_is_exact_for_a_q2_field(affine, grid):
 
 @pytest.mark.parametrize("L, H, nx, ny", [(1.3, 0.7, 12, 7), (1.0, 1.0, 48, 48), (3.0, 1.0, 128, 32)])
 def test_structured_grid_cells_contain_their_points_and_each_has_one_owner(L, H, nx, ny):
-    """The frame mesh is found to be a grid (its vertices lie off the lattice by ~1e-12 of the
-    frame, several times an ulp of the element size); the grid's cell of a point (random points,
-    points on the element lines and the frame's corners) is an owned cell whose box contains it,
-    on the rank that owns it and on no other; a mesh that is not a tiling of equal rectangles
-    (one vertex moved) falls back to the tree."""
+    """The frame mesh is found to be a grid: its vertices lie off the lattice by about 2e-12 of the
+    frame (measured 1.6e-12 to 5.7e-12 for these and 256 × 64), far beyond round-off of a small
+    element, so the grid's tolerance scales with the frame. The grid's cell of a point (random
+    points, and every mesh vertex, the frame's corners among them) is an owned cell whose box
+    contains it, on the rank that owns it and on no other; a mesh that is not a tiling of equal
+    rectangles (one vertex moved) falls back to the tree."""
     from bpf.core.pointeval import PointEvaluator
 
     pb = FrameProblem(COMM, Frame(L, H, 1.0, 1.0), nx, ny)
