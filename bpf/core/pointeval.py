@@ -126,7 +126,7 @@ class PointEvaluator:
         top = index.max(axis=0, initial=0).astype(np.int64)
         comm.Allreduce(MPI.IN_PLACE, top, op=MPI.MAX)
         h = (far - origin) / (top + 1) if rect else size
-        # the mesh generator's vertices lie off the lattice by ~1e-12 of the frame
+        # the mesh generator's vertices lie off the lattice by about 2e-12 of the frame
         tol = 1e-10 * float(np.max(np.abs(np.concatenate([origin, far])))) if rect else 0.0
         if rect:  # every vertex a corner of its cell's box, every box h, on the lattice origin + index·h
             corner = (np.abs(nodes - low[:, None]) <= tol) | (np.abs(nodes - high[:, None]) <= tol)
