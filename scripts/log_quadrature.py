@@ -92,5 +92,6 @@ def main() -> None:
                        f"rate {s[0]:2d}, stress {s[1]:2d}: {seconds} s ({np.mean(times[s]) / base:.3f} of the first); "
                        "largest difference over the rows, relative: " + ", ".join(f"{c} {d:.1e}" for c, d in zip(COLUMNS, diff)))
 
+
 if __name__ == "__main__":
     main()

@@ -194,6 +194,13 @@ def _steep_psi(x: np.ndarray) -> np.ndarray:
     return np.vstack([1.5 * np.sin(5 * x[0]) * np.cos(3 * x[1]) + 0.5, 1.2 * np.cos(4 * x[0] + x[1]), 1.2 * x[0] * x[1] - 0.5])
 
 
+def _steep_state(conf: Conformation, velocity) -> None:
+    """cᵏ, cᵏ⁻¹ and c* (or ψ) set to ``_steep_psi``, the advecting velocity u* to ``velocity``."""
+    for f in (conf.c, conf.c_prev, conf._c_star):
+        f.interpolate(_steep_psi)
+    conf._w.interpolate(velocity)
+
+
 def _relative_difference(b: np.ndarray, reference: np.ndarray) -> float:
     """max |b − reference| / max |reference| over the owned entries of every rank."""
     return (COMM.allreduce(float(np.max(np.abs(b - reference), initial=0.0)), op=MPI.MAX)
@@ -269,10 +276,8 @@ def test_log_rate_quadrature_is_far_below_the_error_bars(monkeypatch, fluid):
     def rate(degree: int) -> np.ndarray:
         monkeypatch.setattr(conformation, "LOG_QUADRATURE", degree)
         conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, log=True)
-        for f in (conf.c, conf.c_prev, conf._c_star):
-            f.interpolate(_steep_psi)
-        conf._w.interpolate(lambda x: np.vstack([x[1] - 0.45 + 0.3 * np.sin(2 * np.pi * x[0] / 1.3),
-                                                 0.2 * np.cos(2 * np.pi * x[1] / 0.9)]))
+        _steep_state(conf, lambda x: np.vstack([x[1] - 0.45 + 0.3 * np.sin(2 * np.pi * x[0] / 1.3),
+                                                0.2 * np.cos(2 * np.pi * x[1] / 0.9)]))
         conf._bdf.value = np.zeros(3)  # no history terms: the rhs is the rate's alone
         out = assemble_owned(conf._L)
         conf.destroy()
@@ -306,10 +311,8 @@ def test_polynomial_quadrature_of_the_constitutive_equation_is_exact(monkeypatch
     def assembled(degree: int) -> tuple[np.ndarray, np.ndarray]:
         monkeypatch.setattr(conformation, "POLYNOMIAL_QUADRATURE", degree)
         conf = Conformation(pb.V, frame, fluid, 6, 4, pb.evaluator, **options)
-        for f in (conf.c, conf.c_prev, conf._c_star):
-            f.interpolate(_steep_psi)
         wave = lambda x: np.sin(2 * np.pi * x[0] / 1.3) * np.cos(2 * np.pi * x[1] / 0.9)  # noqa: E731
-        conf._w.interpolate(lambda x: np.vstack([x[1] - 0.45 + 0.3 * wave(x), 0.2 * wave(x)]))
+        _steep_state(conf, lambda x: np.vstack([x[1] - 0.45 + 0.3 * wave(x), 0.2 * wave(x)]))
         if conf.gradient is not None:
             conf.gradient.project(0.3)
         conf._bdf.value = np.array([1.5, -2.0, 0.5]) / 0.05
