@@ -5,6 +5,7 @@ solution with a nonlinear viscosity, Newton against Picard, and the errors."""
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -74,6 +75,48 @@ PARTICLES = {
     "disk": [{"center": [0.55, 0.93], "semi_axes": [0.15, 0.15]}],
     "ellipse": [{"center": [0.97, 0.05], "semi_axes": [0.25, 0.0625], "theta": 0.7}],
 }
+
+
+@pytest.mark.parametrize("laws", [
+    (CARREAU, dict(CARREAU, zero_shear_viscosity=3.0, time_constant=0.5, power_index=0.7, yasuda_exponent=2.0)),
+    (POWER_LAW, dict(POWER_LAW, consistency=2.0, power_index=0.3, cutoff_shear_rate=0.1))], ids=["carreau", "power_law"])
+def test_nonlinear_forms_compile_once_for_every_parameter_value(monkeypatch, laws):
+    """A generalized-Newtonian law's parameters enter its forms as Constants (Fluid.symbolic): two
+    laws of one model share the compiled modules of the Picard matrix, the Newton matrix and rhs,
+    and the dissipation; at a sheared iterate with a disturbance, each law's assembled forms equal
+    those written with its numbers (which compile per value) to round-off (1e-13 relative), and
+    the two laws' differ."""
+    from dolfinx.fem.petsc import assemble_matrix
+    from bpf.core.blocks import assemble_owned
+    from bpf.core.forms import stokes_forms
+    from bpf.core.mesh import create_frame_mesh
+    from bpf.fluids.base import strain_rate
+
+    msh, _ = create_frame_mesh(COMM, Frame(1.3, 0.9, 1.0, 1.0), 6, 4)
+
+    def built(law) -> tuple[list[str], list[np.ndarray]]:
+        f = stokes_forms(msh, law)
+        f.iterate.interpolate(lambda x: np.vstack([x[1] + 0.3 * np.sin(2 * np.pi * x[0] / 1.3), 0.2 * x[0] * x[1]]))
+        power = fem.form(f.law.dissipation(strain_rate(f.iterate), f.viscosity) * f.dx_u)
+        values = []
+        for a in (f.a_uu, f.jacobian):
+            A = assemble_matrix(a)
+            A.assemble()
+            values.append(A.getValuesCSR()[2].copy())
+            A.destroy()
+        values += [assemble_owned(f.newton_rhs), np.array([COMM.allreduce(fem.assemble_scalar(power))])]
+        return [Path(g.module.__file__).name for g in (f.a_uu, f.jacobian, f.newton_rhs, power)], values
+
+    first, second = (fluid_from_parameters(law) for law in laws)
+    (m1, symbolic), (m2, other) = built(first), built(second)
+    assert m1 == m2
+    monkeypatch.setattr(type(first), "symbolic", lambda self, mesh: self)  # the numbers in the code
+    (n1, literal), (n2, _) = built(first), built(second)
+    assert n1[:3] != m1[:3] and n1 != n2
+    largest = lambda a: COMM.allreduce(float(np.max(np.abs(a), initial=0.0)), op=max)  # noqa: E731
+    for got, numbers, changed in zip(symbolic, literal, other):
+        assert largest(got - numbers) < 1e-13 * largest(numbers)
+        assert largest(changed - got) > 1e-2 * largest(numbers)
 
 
 @pytest.mark.parametrize("law", [CARREAU, POWER_LAW], ids=["carreau", "power_law"])

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -329,6 +330,50 @@ def test_polynomial_quadrature_of_the_constitutive_equation_is_exact(monkeypatch
     for k in range(2):
         assert _relative_difference(at_default[k], reference[k]) < 1e-12
     assert max(_relative_difference(low[k], reference[k]) for k in range(2)) > 1e-6
+
+
+def _modules(*forms) -> list[str]:
+    """The compiled modules (FFCx's JIT cache files) of ``forms``."""
+    return [Path(f.module.__file__).name for f in forms]
+
+
+@pytest.mark.parametrize("laws, options", [
+    ((OldroydB(0.5, 0.7, 0.8), OldroydB(0.5, 0.3, 0.05)), {}),
+    ((Giesekus(0.5, 0.7, 0.8, 0.3), Giesekus(0.5, 0.2, 2.0, 0.1)), {}),
+    ((Giesekus(0.5, 0.7, 0.8, 0.3), Giesekus(0.5, 0.2, 2.0, 0.1)), {"log": True, "implicit_relaxation": True})],
+    ids=["oldroyd_b", "giesekus", "log_implicit"])
+def test_constitutive_forms_compile_once_for_every_parameter_value(monkeypatch, laws, options):
+    """η_p, λ and α enter the conformation's forms as Constants (Fluid.symbolic): two laws of one
+    model share every compiled module (the DG matrix, its rhs, the Stokes rhs τ_p, the stress power),
+    and each law's assembled matrix, rhs and τ_p rhs equal, to round-off (1e-13 relative), those of
+    the same forms written with the law's numbers, which compile per value; the two laws' differ."""
+    from dolfinx.fem.petsc import assemble_matrix
+    from bpf.core.blocks import assemble_owned
+
+    frame = Frame(1.3, 0.9, 1.0, 1.0)
+    pb = FrameProblem(COMM, frame, 6, 4)
+
+    def built(law) -> tuple[list[str], list[np.ndarray]]:
+        conf = Conformation(pb.V, frame, law, 6, 4, pb.evaluator, **options)
+        wave = lambda x: np.sin(2 * np.pi * x[0] / 1.3) * np.cos(2 * np.pi * x[1] / 0.9)  # noqa: E731
+        _steep_state(conf, lambda x: np.vstack([x[1] - 0.45 + 0.3 * wave(x), 0.2 * wave(x)]))
+        conf._bdf.value = np.array([1.5, -2.0, 0.5]) / 0.05
+        A = assemble_matrix(conf._a)
+        A.assemble()
+        out = A.getValuesCSR()[2].copy(), assemble_owned(conf._L), assemble_owned(conf._stokes_rhs)
+        modules = _modules(conf._a, conf._L, conf._stokes_rhs, conf._power)
+        A.destroy()
+        conf.destroy()
+        return modules, out
+
+    (m1, symbolic), (m2, other) = built(laws[0]), built(laws[1])
+    assert m1 == m2
+    monkeypatch.setattr(type(laws[0]), "symbolic", lambda self, mesh: self)  # the numbers in the code
+    (n1, literal), (n2, _) = built(laws[0]), built(laws[1])
+    assert n1 != m1 and n1 != n2
+    for k in range(3):
+        assert _relative_difference(symbolic[k], literal[k]) < 1e-13
+        assert _relative_difference(other[k], symbolic[k]) > 1e-2
 
 
 def test_with_components_expands_a_node_coupling_to_the_interleaved_components():

@@ -229,6 +229,7 @@ class Conformation:
         n_local, n_global = (W.dofmap.index_map.size_local * 3, W.dofmap.index_map.size_global * 3)
         self._layout = (n_local, n_global)
 
+        law = fluid.symbolic(mesh)  # η_p, λ, α as Constants: one compiled form for every Wi
         C, T = as_tensor(ufl.TrialFunction(W)), as_tensor(ufl.TestFunction(W))
         w, n = self._w, ufl.FacetNormal(mesh)
         self.gradient = ProjectedGradient(w, frame, self.nx) if projected_gradient else None
@@ -238,15 +239,15 @@ class Conformation:
         history = a0 * C + a1 * c_n + a2 * c_nm1 + ufl.dot(ufl.grad(C), w)
         dx_polynomial = ufl.dx(metadata={"quadrature_degree": POLYNOMIAL_QUADRATURE})
         if self.log:  # ψ: advection implicit, the rest explicit at (ψ*, u*) (the relaxation linearised)
-            rate = log_rate(c_star, grad_w, fluid)
+            rate = log_rate(c_star, grad_w, law)
             if implicit_relaxation:
-                rate = rate + relaxation_jacobian(c_star, C - c_star, fluid)
+                rate = rate + relaxation_jacobian(c_star, C - c_star, law)
             F = (ufl.inner(history, T) * dx_polynomial
                  - ufl.inner(rate, T) * ufl.dx(metadata={"quadrature_degree": LOG_QUADRATURE}))
             self.tensor = as_tensor(self._nodal) if self._nodal is not None else exp_tensor(c_n)
         else:
             stretch = grad_w * C + C * grad_w.T
-            F = ufl.inner(history - stretch + fluid.relaxation(C, c_star) / fluid.lam, T) * dx_polynomial
+            F = ufl.inner(history - stretch + law.relaxation(C, c_star) / law.lam, T) * dx_polynomial
             self.tensor = c_n
         un = ufl.dot(w("+"), n("+"))  # the inflow side of an interior facet gets |u·n| (c − c_ext)
         jump = C("+") - C("-")
@@ -263,7 +264,7 @@ class Conformation:
         self._A.assemble()
 
         v = ufl.TestFunction(V)
-        tau = fluid.polymer_stress(self.tensor)
+        tau = law.polymer_stress(self.tensor)
         pointwise = self.log and self._nodal is None  # e^ψ at the quadrature points: no polynomial
         dx = ufl.dx(metadata={"quadrature_degree": LOG_STRESS_QUADRATURE}) if pointwise else ufl.dx
         self._stokes_rhs = fem.form(-ufl.inner(tau, strain_rate(v)) * dx)

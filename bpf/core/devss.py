@@ -36,7 +36,7 @@ from bpf.core.blocks import assemble_owned, space_layout
 from bpf.core.conformation import as_tensor
 from bpf.core.frame import Frame
 from bpf.core.gradient import ProjectedGradient
-from bpf.fluids.base import strain_rate
+from bpf.fluids.base import constant, strain_rate
 
 
 def added_viscosity_of(value: float) -> float:
@@ -61,7 +61,7 @@ class DevssBlocks:
         self.layout = space_layout(self.S)
         Dh, E = as_tensor(ufl.TrialFunction(self.S)), as_tensor(ufl.TestFunction(self.S))
         u = ufl.TrialFunction(V)
-        two_eta = 2 * self.eta_a
+        two_eta = constant(mesh, 2 * self.eta_a)  # (a Constant: one compiled form for every η_a)
         self.mass = assemble_matrix(fem.form(two_eta * ufl.inner(Dh, E) * ufl.dx))
         self.coupling = assemble_matrix(fem.form(-two_eta * ufl.inner(strain_rate(u), E) * ufl.dx))
         for M in (self.mass, self.coupling):
@@ -97,7 +97,7 @@ class LaggedDevss:
         self._u = fem.Function(V)
         self.projection = ProjectedGradient(self._w, frame, nx)
         D_h = ufl.sym(self.projection.G)
-        two_eta = 2 * self.eta_a
+        two_eta = constant(V.mesh, 2 * self.eta_a)
         self._rhs = fem.form(two_eta * ufl.inner(D_h, strain_rate(ufl.TestFunction(V))) * ufl.dx)
         self._power = fem.form(two_eta * ufl.inner(D_h, strain_rate(self._u)) * ufl.dx)
         self.ready = False  # whether D_h holds a velocity's projection

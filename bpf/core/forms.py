@@ -51,6 +51,7 @@ class StokesForms:
     V: fem.FunctionSpace
     Q: fem.FunctionSpace
     fluid: Fluid
+    law: Fluid  # fluid.symbolic(mesh): the law the forms are written with
     viscosity: fem.Constant | None  # the linear law's η
     a_uu: fem.Form
     a_up: fem.Form
@@ -67,6 +68,7 @@ def stokes_forms(mesh: Mesh, fluid: Fluid | float, body_force: ufl.core.expr.Exp
     """Build the spaces and forms of the Stokes problem on ``mesh`` (a number: a Newtonian η)."""
     if not isinstance(fluid, Fluid):
         fluid = Newtonian(float(fluid))
+    law = fluid.symbolic(mesh)  # the parameters as Constants: one compiled form for all their values
     V = fem.functionspace(mesh, velocity_element(mesh))
     Q = fem.functionspace(mesh, pressure_element(mesh))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
@@ -81,9 +83,9 @@ def stokes_forms(mesh: Mesh, fluid: Fluid | float, body_force: ufl.core.expr.Exp
         dx_u = ufl.dx(mesh, metadata={"quadrature_degree": NONLINEAR_QUADRATURE})
         w = fem.Function(V, name="velocity_iterate")
         Dw = strain_rate(w)
-        eta_w = fluid.viscosity(fluid.weak_shear_rate(Dw))
-        a_uu = fem.form(ufl.inner(fluid.stress(strain_rate(u), eta_w), strain_rate(v)) * dx_u)
-        residual = ufl.inner(fluid.stress(Dw), strain_rate(v)) * dx_u  # = A(w) w
+        eta_w = law.viscosity(law.weak_shear_rate(Dw))
+        a_uu = fem.form(ufl.inner(law.stress(strain_rate(u), eta_w), strain_rate(v)) * dx_u)
+        residual = ufl.inner(law.stress(Dw), strain_rate(v)) * dx_u  # = A(w) w
         J = ufl.derivative(residual, w, u)
         jacobian, newton_rhs = fem.form(J), fem.form(ufl.action(J, w) - residual)
     a_up = fem.form(-p * ufl.div(v) * dx)
@@ -92,7 +94,7 @@ def stokes_forms(mesh: Mesh, fluid: Fluid | float, body_force: ufl.core.expr.Exp
     if body_force is not None:
         L_u = fem.form(ufl.inner(body_force, v) * ufl.dx(mesh, metadata={"quadrature_degree": 8}))
     q_mass = fem.form(q * dx)
-    return StokesForms(V, Q, fluid, eta, a_uu, a_up, a_pu, L_u, q_mass, dx_u, w, jacobian, newton_rhs)
+    return StokesForms(V, Q, fluid, law, eta, a_uu, a_up, a_pu, L_u, q_mass, dx_u, w, jacobian, newton_rhs)
 
 
 __all__ = ["StokesForms", "stokes_forms", "strain_rate", "velocity_element", "pressure_element",

@@ -378,7 +378,7 @@ class FrameProblem:
 
             self._u_work = fem.Function(self.V)
             D = strain_rate(self._u_work)
-            self._dissipation_form = fem.form(self.fluid.dissipation(D, self.forms.viscosity) * self.forms.dx_u)
+            self._dissipation_form = fem.form(self.forms.law.dissipation(D, self.forms.viscosity) * self.forms.dx_u)
         self._u_work.x.array[:] = u.x.array
         value = fem.assemble_scalar(self._dissipation_form)
         return self.comm.allreduce(value, op=MPI.SUM)

@@ -3,15 +3,28 @@
 A law is written once as η(γ̇) in operations that numpy arrays and UFL expressions share, so the
 same expression serves the weak form (eq. 15 with σ = −pI + 2η(γ̇)D), the dissipation of the
 energy identity, the shear-rate field written for ParaView and the plots' viscosity curves.
+
+FFCx writes a Python number in a form into the generated C code, so a law whose parameters entered
+its forms as numbers would compile them again for every value: each case of a sweep over λ, n or
+Wi, each test of another parameter. The forms see ``symbolic(mesh)`` instead, the same law with its
+parameters as ``fem.Constant``s, compiled once per model (tests/test_fluids.py counts the modules).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from numbers import Real
 from typing import Any
 
 import numpy as np
 import ufl
+
+
+def constant(mesh, value: float):
+    """``value`` as a ``fem.Constant`` on ``mesh``: a parameter of a form, not a literal of its code."""
+    from dolfinx import fem
+
+    return fem.Constant(mesh, float(value))
 
 
 def strain_rate(u: ufl.core.expr.Expr) -> ufl.core.expr.Expr:
@@ -40,6 +53,11 @@ class Fluid(ABC):
     def parameters(self) -> dict[str, Any]:
         """The ``[fluid]`` table that rebuilds this law (``model`` included)."""
 
+    def symbolic(self, mesh) -> "Fluid":
+        """This law for the UFL forms on ``mesh``, its parameters ``fem.Constant``s (module
+        docstring); the numbers stay on ``self``, which numpy and the messages use."""
+        return self
+
     @property
     def regularisation(self) -> float:
         """δ in γ̇_δ = √(2 D:D + δ²), used in the weak form so that the Newton linearisation is
@@ -48,9 +66,10 @@ class Fluid(ABC):
 
     def weak_shear_rate(self, D: ufl.core.expr.Expr) -> ufl.core.expr.Expr:
         """γ̇_δ, the shear rate the weak form evaluates η at."""
-        if self.regularisation == 0.0:
+        delta = self.regularisation
+        if isinstance(delta, Real) and delta == 0:
             return shear_rate(D)
-        return ufl.sqrt(2 * ufl.inner(D, D) + self.regularisation ** 2)
+        return ufl.sqrt(2 * ufl.inner(D, D) + delta ** 2)
 
     def stress(self, D: ufl.core.expr.Expr, viscosity=None) -> ufl.core.expr.Expr:
         """The extra stress 2 η D (the pressure enters the weak form separately), with η = η(γ̇_δ)

@@ -6,10 +6,16 @@ the Picard and Newton iterations of bpf.core.nonlinear are defined everywhere.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from numbers import Real
 from typing import Any
 
-from .base import Fluid
+from .base import Fluid, constant
+
+
+def _symbolic(law: Fluid, mesh, keep: tuple[str, ...] = ()) -> Fluid:
+    """``law`` with every parameter but ``keep`` a fem.Constant on ``mesh`` (Fluid.symbolic)."""
+    return replace(law, **{f.name: constant(mesh, getattr(law, f.name)) for f in fields(law) if f.name not in keep})
 
 
 @dataclass(frozen=True)
@@ -29,9 +35,16 @@ class CarreauYasuda(Fluid):
         return eta_inf + (eta0 - eta_inf) * (1 + (lam * gamma_dot) ** a) ** ((n - 1) / a)
 
     @property
-    def regularisation(self) -> float:
+    def regularisation(self):
         # (λγ̇)^a has an unbounded derivative at 0 for a < 1: keep γ̇_δ ≥ 1e-8/λ (changes η by < 1e-8 a)
-        return 1e-8 / self.time_constant if self.time_constant > 0 else 0.0
+        lam = self.time_constant
+        if isinstance(lam, Real):
+            return 1e-8 / lam if lam > 0 else 0.0
+        return 1e-8 / lam  # the symbolic law's
+
+    def symbolic(self, mesh) -> "CarreauYasuda":
+        # λ = 0 (a constant η0) stays a number: no regularisation, and no 1e-8/0
+        return _symbolic(self, mesh, keep=("time_constant",) if self.time_constant == 0 else ())
 
     def parameters(self) -> dict[str, Any]:
         return {"model": self.model, "zero_shear_viscosity": self.zero_shear_viscosity,
@@ -51,6 +64,9 @@ class PowerLaw(Fluid):
 
     def viscosity(self, gamma_dot):
         return self.consistency * (gamma_dot ** 2 + self.cutoff_shear_rate ** 2) ** ((self.power_index - 1) / 2)
+
+    def symbolic(self, mesh) -> "PowerLaw":
+        return _symbolic(self, mesh)
 
     def parameters(self) -> dict[str, Any]:
         return {"model": self.model, "consistency": self.consistency, "power_index": self.power_index,

@@ -16,12 +16,13 @@ steady simple-shear viscosity, the frame's matrix viscosity (relative viscosity,
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
 import ufl
 
-from bpf.fluids.base import Fluid
+from bpf.fluids.base import Fluid, constant
 from bpf.fluids.newtonian import Newtonian
 
 
@@ -46,6 +47,17 @@ class Viscoelastic(Fluid):
             raise ValueError(f"fluid.mobility must lie in [0, 1), got {mobility!r}")
         self.eta_s, self.eta_p = float(solvent_viscosity), float(polymer_viscosity)
         self.lam, self.alpha = float(relaxation_time), float(mobility)
+        self.quadratic = self.alpha != 0.0  # Giesekus' α (c − I)²: another form than Oldroyd-B's
+
+    def symbolic(self, mesh) -> "Viscoelastic":
+        """η_p, λ and α as fem.Constants in the constitutive equation's and the polymer stress's
+        forms (Fluid.symbolic): one compiled form for every Wi. η_s stays a number (the solvent's
+        Newtonian law takes its viscosity as a Constant already); so does Oldroyd-B's α = 0."""
+        law = copy.copy(self)
+        law.eta_p, law.lam = constant(mesh, self.eta_p), constant(mesh, self.lam)
+        if self.quadratic:
+            law.alpha = constant(mesh, self.alpha)
+        return law
 
     @property
     def solvent(self) -> Newtonian:
@@ -76,7 +88,7 @@ class Viscoelastic(Fluid):
         With ``c_star`` the quadratic term is linearised about it, symmetrically and to second order:
         α [(c* − I)(c − I) + (c − I)(c* − I)]/2 (bpf.core.conformation's semi-implicit step)."""
         identity = ufl.Identity(2)
-        if self.alpha == 0.0:
+        if not self.quadratic:
             return c - identity
         if c_star is None:
             return (c - identity) + self.alpha * (c - identity) * (c - identity)
@@ -87,14 +99,14 @@ class Viscoelastic(Fluid):
         """g(μ) = f(e^μ) e^{−μ} on an eigenvalue μ of ψ = log c, f(c) = −(c − I) − α(c − I)² the
         relaxation of the constitutive equation: the log-conformation equation's relaxation term
         (Fattal & Kupferman 2004). Oldroyd-B: e^{−μ} − 1; Giesekus: −(1 − e^{−μ})(1 + α(e^μ − 1))."""
-        if self.alpha == 0.0:
+        if not self.quadratic:
             return _exp(-mu) - 1.0
         return -(1.0 - _exp(-mu)) * (1.0 + self.alpha * (_exp(mu) - 1.0))
 
     def relaxation_eigen_slope(self, mu):
         """g'(μ) of ``relaxation_eigen``: Oldroyd-B −e^{−μ}; Giesekus −(1 − α)e^{−μ} − αe^{μ}. Negative:
         the relaxation damps ψ, stiffly where c is nearly singular (e^{−μ} large)."""
-        if self.alpha == 0.0:
+        if not self.quadratic:
             return -_exp(-mu)
         return -(1.0 - self.alpha) * _exp(-mu) - self.alpha * _exp(mu)
 
