@@ -27,14 +27,24 @@ def l2_norm(expr, mesh, degree: int = 10) -> float:
     return float(np.sqrt(COMM.allreduce(local, op=MPI.SUM)))
 
 
+def on_ranks(f, items: list) -> list:
+    """[f(x) for x in items] on every rank, each rank computing every COMM.size-th item (serial
+    references, such as the body-fitted lattice's, side by side on two ranks)."""
+    mine = [f(x) for x in items[COMM.rank::COMM.size]]
+    parts = COMM.allgather(mine)
+    return [parts[k % COMM.size][k // COMM.size] for k in range(len(items))]
+
+
 @pytest.fixture
 def shared(tmp_path) -> Path:
     """Rank 0's temporary folder on every rank (a run's files are rank 0's; a restart reads them)."""
     return Path(COMM.bcast(str(tmp_path)))
 
 
-#: the longest test (the physics suite again on two ranks): pytest-xdist's workers start it first
-LONGEST = "test_mpi.py::test_physics_suite_on_two_ranks"
+#: the longest tests of one rank (--durations, 2026-12-24): pytest-xdist's workers start them first
+LONGEST = ("test_viscoelastic.py::test_ellipse_half_turn_lengthens_as_wi_squared_its_first_quarter_as_wi",
+           "test_viscoelastic.py::test_polymer_stress_of_a_rotating_ellipse_tends_to_the_second_order_fluid_limit",
+           "test_notebooks.py::test_notebook_runs[01_stokes_weak_form]")
 
 
 def pytest_configure(config):
@@ -92,12 +102,20 @@ def pytest_runtest_protocol(item, nextitem):
 
 
 def pytest_collection_modifyitems(config, items):
-    """On pytest-xdist's workers the longest test goes first, so that no worker waits for it at
-    the end. Under mpirun, skip the tests marked ``serial_only`` (they start mpirun themselves) and
-    those marked ``one_rank``, whose two-rank code paths cheaper tests run (the marker's reason
-    names them)."""
+    """On pytest-xdist's workers the longest tests go first, so that no worker waits for one at
+    the end, and the ``whole_machine`` tests last: they run alone anyway (``machine_share``), and
+    by then the one-rank tests have compiled the forms they use on both cores, where the two-rank
+    physics suite compiled them on its rank 0 while the other core waited (fresh JIT cache: the
+    suite took 203 s first and 143 s on a warm cache, 2026-12-24). Under mpirun, skip the tests
+    marked ``serial_only`` (they start mpirun themselves) and those marked ``one_rank``, whose
+    two-rank code paths cheaper tests run (the marker's reason names them)."""
     if os.environ.get("PYTEST_XDIST_WORKER"):
-        items.sort(key=lambda item: not item.nodeid.endswith(LONGEST))  # stable: the rest keep their order
+        def rank(item) -> int:
+            if item.nodeid.endswith(LONGEST):
+                return 0
+            return 2 if item.get_closest_marker("whole_machine") is not None else 1
+
+        items.sort(key=rank)  # stable: the rest keep their order
     if COMM.size == 1:
         return
     for item in items:

@@ -16,7 +16,7 @@ from dolfinx import fem
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from conftest import COMM, l2_norm
+from conftest import COMM, l2_norm, on_ranks
 from bpf.app.case import CaseError, validate
 from bpf.app.io import read_series
 from bpf.app.plot import crossing_time, shift_average
@@ -575,12 +575,12 @@ def test_polymer_normal_stress_tends_to_the_second_order_fluid_limit(shared):
     fluid = dict(OLDROYD_B, solvent_viscosity=0.5, polymer_viscosity=0.5, relaxation_time=wi)
     c = case(fluid, [{"center": [0.5, 0.5], "semi_axes": [0.15, 0.15]}], nx=16, dt=wi / 4, t_end=1.55 + 1.1 * wi)
     shares = particle_shares(c, shifts, 0.55, shared / "second_order_fluid", COMM)
-    ref = None
-    if COMM.rank == 0:
-        from bpf.verification.reference_lattice import solve_lattice_reference
-        ref = [solve_lattice_reference(1, 1, 1, 1, d, [(0.15, 0.15, (0.5, 0.5), 0.0)], 0.02, 0.005)
-               ["convected_strain_rate"] for d in shifts]
-    M_ref = np.array(COMM.bcast(ref))
+    from bpf.verification.reference_lattice import solve_lattice_reference
+
+    def reference(d: float) -> np.ndarray:
+        return solve_lattice_reference(1, 1, 1, 1, d, [(0.15, 0.15, (0.5, 0.5), 0.0)], 0.02, 0.005)["convected_strain_rate"]
+
+    M_ref = np.array(on_ranks(reference, list(shifts)))
     p_reference = float(np.mean(M_ref[:, 0, 0] - M_ref[:, 1, 1] - 1))
     p_bpf, p_velocity = float(np.mean(shares["p_bpf"])), float(np.mean(shares["p_velocity"]))
     assert abs(p_bpf - p_velocity) < wi * p_reference, (p_bpf, p_velocity)
@@ -611,12 +611,13 @@ def test_polymer_stress_of_a_rotating_ellipse_tends_to_the_second_order_fluid_li
         shares[wi] = particle_shares(c, shifts, 0.55, shared / f"second_order_fluid_ellipse_{wi:g}", COMM)
     remainder = {wi: np.max(np.abs(s["p_bpf"] - s["p_velocity"])) for wi, s in shares.items()}
     assert 1.6 < remainder[0.04] / remainder[0.02] < 2.4, remainder
-    ref = None
-    if COMM.rank == 0:
-        from bpf.verification.reference_lattice import solve_lattice_reference
-        ref = [solve_lattice_reference(1, 1, 1, 1, d, [(b, a, (0.5, 0.5), float(th[0]))], 0.02, 0.005)
-               ["convected_strain_rate"] for d, th in zip(shifts, shares[0.02]["theta"])]
-    M_ref = np.array(COMM.bcast(ref))
+    from bpf.verification.reference_lattice import solve_lattice_reference
+
+    def reference(sample: tuple) -> np.ndarray:
+        d, theta = sample
+        return solve_lattice_reference(1, 1, 1, 1, d, [(b, a, (0.5, 0.5), float(theta[0]))], 0.02, 0.005)["convected_strain_rate"]
+
+    M_ref = np.array(on_ranks(reference, list(zip(shifts, shares[0.02]["theta"]))))
     p_reference = M_ref[:, 0, 0] - M_ref[:, 1, 1] - 1
     p_limit = 2 * shares[0.02]["p_bpf"] - shares[0.04]["p_bpf"]
     assert np.ptp(shares[0.02]["theta"]) > 0.4  # the samples are different orientations
