@@ -79,13 +79,15 @@ PARTICLES = {
 
 @pytest.mark.parametrize("laws", [
     (CARREAU, dict(CARREAU, zero_shear_viscosity=3.0, time_constant=0.5, power_index=0.7, yasuda_exponent=2.0)),
-    (POWER_LAW, dict(POWER_LAW, consistency=2.0, power_index=0.3, cutoff_shear_rate=0.1))], ids=["carreau", "power_law"])
+    (dict(CARREAU, time_constant=0.0), dict(CARREAU, time_constant=0.0, zero_shear_viscosity=3.0)),
+    (POWER_LAW, dict(POWER_LAW, consistency=2.0, power_index=0.3, cutoff_shear_rate=0.1))],
+    ids=["carreau", "carreau_lambda0", "power_law"])
 def test_nonlinear_forms_compile_once_for_every_parameter_value(monkeypatch, laws):
     """A generalized-Newtonian law's parameters enter its forms as Constants (Fluid.symbolic): two
     laws of one model share the compiled modules of the Picard matrix, the Newton matrix and rhs,
-    and the dissipation; at a sheared iterate with a disturbance, each law's assembled forms equal
-    those written with its numbers (which compile per value) to round-off (1e-13 relative), and
-    the two laws' differ."""
+    and the dissipation (Carreau at λ = 0, η ≡ η0, keeps λ a number: no regularisation 1e-8/λ).
+    At a sheared iterate with a disturbance, each law's assembled forms equal those written with
+    its numbers (which compile per value) to round-off (1e-13 relative), and the two laws' differ."""
     from dolfinx.fem.petsc import assemble_matrix
     from bpf.core.blocks import assemble_owned
     from bpf.core.forms import stokes_forms
@@ -115,8 +117,9 @@ def test_nonlinear_forms_compile_once_for_every_parameter_value(monkeypatch, law
     assert n1[:3] != m1[:3] and n1 != n2
     largest = lambda a: COMM.allreduce(float(np.max(np.abs(a), initial=0.0)), op=max)  # noqa: E731
     for got, numbers, changed in zip(symbolic, literal, other):
-        assert largest(got - numbers) < 1e-13 * largest(numbers)
-        assert largest(changed - got) > 1e-2 * largest(numbers)
+        assert largest(got - numbers) <= 1e-13 * largest(numbers)
+        zero = largest(numbers) == largest(changed) == 0.0  # Newton's rhs J w − A w of a linear law (λ = 0)
+        assert zero or largest(changed - got) > 1e-2 * largest(numbers)
 
 
 @pytest.mark.parametrize("law", [CARREAU, POWER_LAW], ids=["carreau", "power_law"])
