@@ -45,3 +45,18 @@ def test_outside_pytest_xdist_tests_do_not_wait(monkeypatch):
     with machine_share(True):
         with machine_share(True):  # would deadlock if it locked
             pass
+
+
+def test_the_tests_started_first_exist():
+    """Each of conftest.LONGEST (the tests xdist's workers start first) names a test of its file:
+    a renamed test would otherwise lose its place silently."""
+    import re
+    from pathlib import Path
+
+    from conftest import LONGEST
+
+    here = Path(__file__).parent
+    for nodeid in LONGEST:
+        path, name = nodeid.split("::")
+        function = re.sub(r"\[.*\]$", "", name)
+        assert re.search(rf"^def {function}\(", (here / path).read_text(), re.MULTILINE), nodeid
