@@ -1,0 +1,76 @@
+"""The CLI path against the bench's step, in turns in one process (issue 14: the CLI within 5 %).
+
+`bench.py --cli` times its own steps and then the same steps through `Simulation.run` (what
+`python3 -m bpf run` does: checkpoint every step, contact search, CSV rows) once each, minutes
+apart, so the machine's drift enters their ratio. This runs the two in turns for several rounds
+and reports each round's ratio, the steps at which each re-analysed (the same steps, or the ratio
+measures the pattern, not the path), and their mean and median.
+
+Run:  docker/run python3 bench/cli_ab.py [--only ten64] [--steps 20] [--rounds 5]
+Appends to bench/results_cli_ab.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import bench as B
+from bpf.app.blas import dgemm_gflops
+from bpf.core.problem import FrameProblem
+
+FIELDS = ["date", "case", "round", "steps", "bench_step_s", "cli_step_s", "cli_over_bench", "bench_analyses",
+          "cli_analyses", "dgemm_gflops"]
+
+
+def analyses(run) -> tuple[float, list[int]]:
+    """``run()``'s result and the fine mesh's solves that re-analysed (their indices)."""
+    flags: list[tuple[int, bool]] = []
+    solve = FrameProblem.solve
+
+    def recording(self, *args, **kwargs):
+        out = solve(self, *args, **kwargs)
+        flags.append((self.nx, bool(self.reanalysed)))
+        return out
+
+    FrameProblem.solve = recording
+    try:
+        result = run()
+    finally:
+        FrameProblem.solve = solve
+    finest = max(nx for nx, _ in flags)
+    return result, [i for i, (nx, flag) in enumerate(f for f in flags if f[0] == finest) if flag]
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="+", default=["ten64"])
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--csv", type=Path, default=Path(__file__).resolve().parent / "results_cli_ab.csv")
+    args = ap.parse_args(argv)
+    configs = B.configurations()
+    with B.appending(args.csv, FIELDS, write=B.COMM.rank == 0) as rows:
+        for name in args.only:
+            nx, parts, size = configs[name]()
+            ratios = []
+            for k in range(args.rounds):
+                r, bench_at = analyses(lambda: B.bench(name, nx, parts, size, args.steps, True, True))
+                cli, cli_at = analyses(lambda: B.cli_step(name, nx, parts, size, args.steps, "default"))
+                ratios.append(cli / r["step_s"])
+                row = {"date": time.strftime("%Y-%m-%d %H:%M"), "case": name, "round": k, "steps": args.steps,
+                       "bench_step_s": f"{r['step_s']:.4f}", "cli_step_s": f"{cli:.4f}",
+                       "cli_over_bench": f"{ratios[-1]:.3f}", "bench_analyses": " ".join(map(str, bench_at)),
+                       "cli_analyses": " ".join(map(str, cli_at)), "dgemm_gflops": f"{dgemm_gflops():.1f}"}
+                rows.write(row, f"{name} round {k}: bench {r['step_s']:.3f} s, cli {cli:.3f} s, cli/bench "
+                                f"{ratios[-1]:.3f}; re-analyses at solves {bench_at} and {cli_at}")
+            if B.COMM.rank == 0:
+                print(f"{name}: cli/bench mean {np.mean(ratios):.3f}, median {np.median(ratios):.3f}, "
+                      f"range {min(ratios):.3f}-{max(ratios):.3f} over {args.rounds} rounds", flush=True)
+
+
+if __name__ == "__main__":
+    main()
