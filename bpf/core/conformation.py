@@ -288,7 +288,7 @@ class Conformation:
         self._sum = _SumOperator(self._A, image)  # B_image is self._sum.B
         self._M = PETSc.Mat().createPython(self._A.getSizes(), context=self._sum, comm=self.comm)
         self._M.setUp()
-        self._cells: tuple[np.ndarray, np.ndarray] | None = None  # owned cells' dofs and their points (reset_inside)
+        self._cell_points: dict[str, tuple] = {}  # ``_coordinates``
 
     def reset(self) -> None:
         """Start-up from rest: c = I (ψ = 0), no history."""
@@ -305,14 +305,20 @@ class Conformation:
             psi = self.c.x.array.reshape(-1, 3)
             self._nodal.x.array.reshape(-1, 3)[:] = np.stack(exp_symmetric(psi[:, 0], psi[:, 1], psi[:, 2]), axis=1)
 
+    def _coordinates(self, f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``_cell_coordinates`` of c's space or of the velocity's, computed once: the mesh is fixed
+        (a checkpoint every step tabulated them again, 1 ms of a 43 ms step at 16²)."""
+        key = "velocity" if f.function_space is self.V else "conformation"
+        if key not in self._cell_points:
+            self._cell_points[key] = _cell_coordinates(f)
+        return self._cell_points[key]
+
     def reset_inside(self, inside: Callable[[np.ndarray], np.ndarray]) -> int:
         """Set cᵏ and cᵏ⁻¹ to I (ψ = 0) on every owned cell whose nodes are all ``inside`` (a
         function of points (n, 2) → bool): the rigid particles hold no polymer. Returns how many
         cells were reset on all ranks."""
-        if self._cells is None:  # the mesh is fixed: its cells' dof points once
-            _, dofs, xy = _cell_coordinates(self.c)
-            self._cells = dofs, xy.reshape(-1, 2)
-        dofs, xy = self._cells
+        _, dofs, xy = self._coordinates(self.c)
+        xy = xy.reshape(-1, 2)
         cells = np.all(inside(xy).reshape(dofs.shape), axis=1)
         rest = np.array([0.0, 0.0, 0.0] if self.log else [1.0, 0.0, 1.0])
         for f in (self.c, self.c_prev):
@@ -469,10 +475,11 @@ class Conformation:
         """cᵏ, cᵏ⁻¹ and uᵏ⁻¹ per original cell (partition independent; gathered on every rank, so
         collective), now or of a ``snapshot``."""
         c, c_prev, u_prev, steps = self.snapshot() if snapshot is None else snapshot
-        out = {f"{prefix}_c": cell_values(self.c, c), f"{prefix}_c_prev": cell_values(self.c_prev, c_prev),
+        points = self._coordinates(self.c)
+        out = {f"{prefix}_c": cell_values(self.c, c, points), f"{prefix}_c_prev": cell_values(self.c_prev, c_prev, points),
                f"{prefix}_steps": np.array(steps), f"{prefix}_log": np.array(self.log)}
         if u_prev is not None:
-            out[f"{prefix}_u_prev"] = cell_values(self._u, u_prev)
+            out[f"{prefix}_u_prev"] = cell_values(self._u, u_prev, self._coordinates(self._u))
         return out
 
     def from_arrays(self, data, prefix: str = "conformation") -> None:
@@ -550,11 +557,12 @@ def _cell_coordinates(f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return original, dofs, xyz[dofs]
 
 
-def cell_values(f: fem.Function, array: np.ndarray | None = None) -> np.ndarray:
+def cell_values(f: fem.Function, array: np.ndarray | None = None, coordinates: tuple | None = None) -> np.ndarray:
     """(cells, dofs per cell, 2 + block size): each dof's coordinates and values (f's, or those of
     ``array``, a local array of f's space), by original cell index, gathered on every rank (a
-    checkpoint that a different number of ranks can read)."""
-    original, dofs, xy = _cell_coordinates(f)
+    checkpoint that a different number of ranks can read). ``coordinates``: f's
+    ``_cell_coordinates``, if known."""
+    original, dofs, xy = _cell_coordinates(f) if coordinates is None else coordinates
     bs = f.function_space.dofmap.index_map_bs
     values = (f.x.array if array is None else array).reshape(-1, bs)[dofs]
     local = np.concatenate([xy, values], axis=2)
