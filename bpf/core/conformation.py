@@ -37,6 +37,7 @@ of the nodes' e^ψ (``exp_symmetric``), which differ where ψ is not resolved on
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -180,6 +181,12 @@ def sliding_edges(frame: Frame, nx: int, shift: float) -> list[EdgePoints]:
     return [EdgePoints(upper, lower, w, np.array([0.0, 1.0])), EdgePoints(lower, upper, w, np.array([0.0, -1.0]))]
 
 
+#: the phases of ``Conformation.advance`` its ``last_timings`` times: u* and c* (with DEVSS-G's
+#: projection of ∇u*), the DG matrix, the frame edges' inflow blocks, the right-hand side, GMRES
+#: (or its LU fallback), and the update of c and its history
+ADVANCE_PHASES = ("extrapolation", "matrix", "inflow", "rhs", "solve", "update")
+
+
 class Conformation:
     """The conformation field of one frame mesh and its time stepping.
 
@@ -279,6 +286,7 @@ class Conformation:
         self._ksp.setTolerances(rtol=1e-13, atol=1e-300, max_it=500)
         self._ksp.getPC().setType("ilu" if self.comm.size == 1 else "bjacobi")
         self.iterations = 0
+        self.last_timings: dict[str, float] = {}  # advance's phases, seconds
         self.direct_solves = 0  # steps GMRES could not do, solved by LU instead
         self._x = self._A.createVecRight()
         # the step's operator A + B_image, applied without forming it (``_SumOperator``); B_image
@@ -357,7 +365,8 @@ class Conformation:
 
     def advance(self, u: fem.Function, dt: float, shift: float) -> None:
         """cᵏ → cᵏ⁺¹ with the velocity uᵏ solved on cᵏ; ``shift`` is Δ at tᵏ⁺¹ (the implicit
-        image of the sliding edges)."""
+        image of the sliding edges). ``last_timings``: its phases' seconds (bench/conformation_update.py)."""
+        clock = [time.perf_counter()]
         second = self.u_prev is not None
         if second:
             self._w.x.array[:] = 2 * u.x.array - self.u_prev
@@ -369,17 +378,21 @@ class Conformation:
             self._bdf.value = np.array([1.0, -1.0, 0.0]) / dt
         if self.gradient is not None:
             self.gradient.project(shift)  # G of u*, continuous across the sliding edge at tᵏ⁺¹
+        clock.append(time.perf_counter())
         A = self._A
         A.zeroEntries()
         assemble_matrix(A, self._a)
         A.assemble()
+        clock.append(time.perf_counter())
         own, image = self.boundary_blocks(shift)
         A.axpy(1.0, own, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)  # an edge cell's own dofs
         own.destroy()
         self._sum.B.destroy()
         self._sum.B = image
+        clock.append(time.perf_counter())
         b = assemble_vector(self._L)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        clock.append(time.perf_counter())
         # GMRES on A + B_image, ILU of A: the image coupling is a few entries of one row of cells
         # per edge; A keeps its pattern, so ILU's symbolic factorisation is done once (PETSc's
         # log: one MatILUFactorSym in 10 steps). Measured at 64²: the same 7 iterations, the same
@@ -393,6 +406,7 @@ class Conformation:
             reason = self._direct_solve(b)
             self.direct_solves += 1
         b.destroy()
+        clock.append(time.perf_counter())
         if reason < 0:
             hint = ("refine the mesh or reduce time.dt" if self.log else
                     "the conformation has probably lost positive definiteness: set [solver] log_conformation = true, "
@@ -411,6 +425,8 @@ class Conformation:
         self.u_prev = u.x.array.copy()
         self.steps_taken += 1
         self._sync_nodal()
+        clock.append(time.perf_counter())
+        self.last_timings = dict(zip(ADVANCE_PHASES, np.diff(clock)), total=clock[-1] - clock[0])
 
     def _direct_solve(self, b: PETSc.Vec) -> int:
         """One solve of the step's matrix by MUMPS LU (the fallback when GMRES does not converge)."""
