@@ -20,10 +20,12 @@ import tempfile
 import time
 from pathlib import Path
 
-CACHE = tempfile.mkdtemp(prefix="bpf-jit-bench-")
-os.environ["XDG_CACHE_HOME"] = CACHE  # before dolfinx is imported: its default cache_dir is read then
+from mpi4py import MPI
 
-from mpi4py import MPI  # noqa: E402
+# rank 0's empty cache on every rank (under mpirun the others load what rank 0 compiles there), set
+# before dolfinx is imported: its default cache_dir is read then
+CACHE = MPI.COMM_WORLD.bcast(tempfile.mkdtemp(prefix="bpf-jit-bench-") if MPI.COMM_WORLD.rank == 0 else None)
+os.environ["XDG_CACHE_HOME"] = CACHE
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench import appending  # noqa: E402
@@ -75,7 +77,9 @@ def main(argv: list[str] | None = None) -> None:
                        "new_modules": modules() - before, "seconds": f"{time.perf_counter() - start:.2f}"}
                 rows.write(row, f"{label:>20}: {row['new_modules']:3d} new modules, {row['seconds']} s")
     finally:
-        shutil.rmtree(CACHE, ignore_errors=True)
+        MPI.COMM_WORLD.barrier()
+        if MPI.COMM_WORLD.rank == 0:
+            shutil.rmtree(CACHE, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable
 
 from mpi4py import MPI
@@ -296,7 +297,6 @@ class Conformation:
         self._sum = _SumOperator(self._A, image)  # B_image is self._sum.B
         self._M = PETSc.Mat().createPython(self._A.getSizes(), context=self._sum, comm=self.comm)
         self._M.setUp()
-        self._cell_points: dict[str, tuple] = {}  # ``_coordinates``
 
     def reset(self) -> None:
         """Start-up from rest: c = I (ψ = 0), no history."""
@@ -313,19 +313,21 @@ class Conformation:
             psi = self.c.x.array.reshape(-1, 3)
             self._nodal.x.array.reshape(-1, 3)[:] = np.stack(exp_symmetric(psi[:, 0], psi[:, 1], psi[:, 2]), axis=1)
 
-    def _coordinates(self, f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``_cell_coordinates`` of c's space or of the velocity's, computed once: the mesh is fixed
-        (a checkpoint every step tabulated them again, 1 ms of a 43 ms step at 16²)."""
-        key = "velocity" if f.function_space is self.V else "conformation"
-        if key not in self._cell_points:
-            self._cell_points[key] = _cell_coordinates(f)
-        return self._cell_points[key]
+    # the cells' dofs and their points, once: the mesh is fixed (a checkpoint every step tabulated
+    # them again: its gather took 0.74 → 0.44 ms at 16², 4.72 → 2.61 ms at 48²)
+    @cached_property
+    def _c_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return _cell_coordinates(self.c)
+
+    @cached_property
+    def _u_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return _cell_coordinates(self._u)
 
     def reset_inside(self, inside: Callable[[np.ndarray], np.ndarray]) -> int:
         """Set cᵏ and cᵏ⁻¹ to I (ψ = 0) on every owned cell whose nodes are all ``inside`` (a
         function of points (n, 2) → bool): the rigid particles hold no polymer. Returns how many
         cells were reset on all ranks."""
-        _, dofs, xy = self._coordinates(self.c)
+        _, dofs, xy = self._c_points
         xy = xy.reshape(-1, 2)
         cells = np.all(inside(xy).reshape(dofs.shape), axis=1)
         rest = np.array([0.0, 0.0, 0.0] if self.log else [1.0, 0.0, 1.0])
@@ -491,11 +493,11 @@ class Conformation:
         """cᵏ, cᵏ⁻¹ and uᵏ⁻¹ per original cell (partition independent; gathered on every rank, so
         collective), now or of a ``snapshot``."""
         c, c_prev, u_prev, steps = self.snapshot() if snapshot is None else snapshot
-        points = self._coordinates(self.c)
-        out = {f"{prefix}_c": cell_values(self.c, c, points), f"{prefix}_c_prev": cell_values(self.c_prev, c_prev, points),
+        out = {f"{prefix}_c": cell_values(self.c, c, self._c_points),
+               f"{prefix}_c_prev": cell_values(self.c_prev, c_prev, self._c_points),
                f"{prefix}_steps": np.array(steps), f"{prefix}_log": np.array(self.log)}
         if u_prev is not None:
-            out[f"{prefix}_u_prev"] = cell_values(self._u, u_prev, self._coordinates(self._u))
+            out[f"{prefix}_u_prev"] = cell_values(self._u, u_prev, self._u_points)
         return out
 
     def from_arrays(self, data, prefix: str = "conformation") -> None:
