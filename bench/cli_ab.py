@@ -6,7 +6,13 @@ apart, so the machine's drift enters their ratio. This runs the two in turns for
 and reports each round's ratio, the steps at which each re-analysed (the same steps, or the ratio
 measures the pattern, not the path), and their mean and median.
 
-Run:  docker/run python3 bench/cli_ab.py [--only ten64] [--steps 20] [--rounds 5]
+``--plain`` (one process) also times, in each round, one fresh factorisation of the plain periodic
+Stokes matrix of the same mesh with each of PORD, AMD and bpf's ordering (bench/plain_periodic.py,
+the issue's limit reference; which goes first alternates), so that the CLI step's ratio to each
+(the issue's target: ≤ 0.8 at nx = 64 through the CLI) divides timings taken in the same minute:
+each round's ratio and their median, appended to bench/results_cli_plain.csv.
+
+Run:  docker/run python3 bench/cli_ab.py [--only ten64] [--steps 20] [--rounds 5] [--plain]
 Appends to bench/results_cli_ab.csv.
 """
 
@@ -19,11 +25,16 @@ from pathlib import Path
 import numpy as np
 
 import bench as B
+from plain_periodic import PLAIN_REFERENCES, plain_periodic_factorisation
 from bpf.app.blas import dgemm_gflops
+from bpf.core.frame import Frame
 from bpf.core.problem import FrameProblem
 
 FIELDS = ["date", "case", "round", "steps", "bench_step_s", "cli_step_s", "cli_over_bench", "bench_analyses",
           "cli_analyses", "dgemm_gflops"]
+PLAIN_FIELDS = (["date", "case", "round", "steps", "bench_step_s", "cli_step_s"]
+                + [f"plain_{ref}_s" for ref in PLAIN_REFERENCES] + [f"cli_over_plain_{ref}" for ref in PLAIN_REFERENCES]
+                + ["dgemm_gflops"])
 
 
 def analyses(run) -> tuple[float, list[int]]:
@@ -51,12 +62,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--csv", type=Path, default=Path(__file__).resolve().parent / "results_cli_ab.csv")
+    ap.add_argument("--plain", action="store_true",
+                    help="time the plain periodic matrix's fresh factorisations in each round (one process)")
+    ap.add_argument("--plain-csv", type=Path, default=Path(__file__).resolve().parent / "results_cli_plain.csv")
     args = ap.parse_args(argv)
+    if args.plain and B.COMM.size > 1:
+        ap.error("--plain is serial (the plain reference is assembled on one process)")
     configs = B.configurations()
-    with B.appending(args.csv, FIELDS, write=B.COMM.rank == 0) as rows:
+    with (B.appending(args.csv, FIELDS, write=B.COMM.rank == 0) as rows,
+          B.appending(args.plain_csv, PLAIN_FIELDS, write=args.plain) as plain_rows):
         for name in args.only:
             nx, parts, size = configs[name]()
             ratios = []
+            over_plain: dict[str, list[float]] = {ref: [] for ref in (PLAIN_REFERENCES if args.plain else ())}
             for k in range(args.rounds):
                 r, bench_at = analyses(lambda: B.bench(name, nx, parts, size, args.steps, True, True))
                 cli, cli_at = analyses(lambda: B.cli_step(name, nx, parts, size, args.steps, "default"))
@@ -67,9 +85,27 @@ def main(argv: list[str] | None = None) -> None:
                        "cli_analyses": " ".join(map(str, cli_at)), "dgemm_gflops": f"{dgemm_gflops():.1f}"}
                 rows.write(row, f"{name} round {k}: bench {r['step_s']:.3f} s, cli {cli:.3f} s, cli/bench "
                                 f"{ratios[-1]:.3f}; re-analyses at solves {bench_at} and {cli_at}")
+                if over_plain:
+                    plain_round(plain_rows, row, Frame(size, size, 1.0, 1.0), nx, cli, over_plain, k)
             if B.COMM.rank == 0:
                 print(f"{name}: cli/bench mean {np.mean(ratios):.3f}, median {np.median(ratios):.3f}, "
                       f"range {min(ratios):.3f}-{max(ratios):.3f} over {args.rounds} rounds", flush=True)
+                for ref, r in over_plain.items():
+                    print(f"{name}: cli/plain {ref} median {np.median(r):.3f}, range {min(r):.3f}-{max(r):.3f} "
+                          f"over {args.rounds} rounds", flush=True)
+
+
+def plain_round(rows, row: dict, frame: Frame, nx: int, cli: float, over_plain: dict[str, list[float]], k: int) -> None:
+    """One fresh factorisation of the plain matrix with each reference ordering (the order alternates
+    by round), the CLI step's ratio to each, one CSV row."""
+    refs = list(over_plain) if k % 2 == 0 else list(reversed(over_plain))
+    seconds = {ref: plain_periodic_factorisation(frame, nx, nx, PLAIN_REFERENCES[ref])["plain_periodic_s"] for ref in refs}
+    out = {key: row[key] for key in ("date", "case", "round", "steps", "bench_step_s", "cli_step_s", "dgemm_gflops")}
+    for ref in over_plain:
+        over_plain[ref].append(cli / seconds[ref])
+        out.update({f"plain_{ref}_s": f"{seconds[ref]:.4f}", f"cli_over_plain_{ref}": f"{over_plain[ref][-1]:.3f}"})
+    rows.write(out, f"{row['case']} round {k}: cli {cli:.3f} s; " + "; ".join(
+        f"plain {ref} {seconds[ref]:.3f} s, cli/plain {over_plain[ref][-1]:.3f}" for ref in over_plain))
 
 
 if __name__ == "__main__":

@@ -32,10 +32,9 @@ from petsc4py import PETSc
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402
 from bench import COMM, case, configurations  # noqa: E402
-from plain_periodic import plain_periodic_factorisation  # noqa: E402
+from plain_periodic import PLAIN_REFERENCES, plain_periodic_factorisation  # noqa: E402
 
 from bpf.core.frame import Frame  # noqa: E402
-from bpf.core.system import USER_ORDERING, MumpsOptions  # noqa: E402
 
 from bpf.app.blas import describe, dgemm_gflops, loaded_blas  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402
@@ -44,9 +43,6 @@ bench.Assembled.solve = bench._solve  # without the bench's hook that copies eac
 
 CSV = Path(__file__).resolve().parent / "results_ordering_ab.csv"
 PLAIN_CSV = Path(__file__).resolve().parent / "results_interleaved_plain.csv"
-#: the plain matrix's references: MUMPS's PORD and AMD (through PETSc), bpf's ordering (MUMPS called directly)
-PLAIN_REFERENCES = {"pord": MumpsOptions(ordering=4), "amd": MumpsOptions(ordering=0),
-                    "bpf": MumpsOptions(ordering=USER_ORDERING)}
 
 
 def step(sim: Simulation, k: int) -> tuple[float, float, dict]:

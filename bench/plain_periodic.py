@@ -19,13 +19,23 @@ from petsc4py import PETSc
 from bpf.core.blocks import petsc_aij
 from bpf.core.frame import Frame
 from bpf.core.mumps import Structure, make_solver
-from bpf.core.system import MumpsOptions
+from bpf.core.system import USER_ORDERING, MumpsOptions
 from bpf.verification.reference import petsc_to_scipy
 
+#: the plain matrix's fresh factorisations the interleaved benches time: MUMPS's PORD and AMD
+#: (through PETSc) and bpf's ordering (MUMPS called directly), each with bpf's other settings
+PLAIN_REFERENCES = {"pord": MumpsOptions(ordering=4), "amd": MumpsOptions(ordering=0),
+                    "bpf": MumpsOptions(ordering=USER_ORDERING)}
 
-def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix, int]:
-    """The eliminated saddle-point matrix [[PᵀAP, PᵀBᵀ], [BP, 0]] with the gauges, and its size."""
-    from dolfinx.fem.petsc import assemble_matrix
+
+def plain_periodic_system(frame: Frame, nx: int, ny: int, force=None) -> tuple[sp.csr_matrix, np.ndarray, sp.csr_matrix]:
+    """The eliminated saddle-point matrix [[PᵀAP, PᵀBᵀ], [BP, 0]] with the gauges, the load
+    vector of the body force ``force(x)`` (a UFL vector of the coordinates; zero if None), and the
+    map from the kept unknowns to the Q2 velocity dofs (the solution's velocity is that map's
+    product with it)."""
+    import ufl
+    from dolfinx import fem
+    from dolfinx.fem.petsc import assemble_matrix, assemble_vector
 
     from bpf.core.forms import stokes_forms
     from bpf.core.mesh import create_frame_mesh
@@ -54,6 +64,18 @@ def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix
     Bu = (P.T @ Bt[:, keep_p]).tocsr()
     K = sp.bmat([[Au, Bu], [Bu.T, None]], format="csr")
     K.sort_indices()
+    b = np.zeros(K.shape[0])
+    if force is not None:
+        v = ufl.TestFunction(forms.V)
+        load = assemble_vector(fem.form(ufl.inner(force(ufl.SpatialCoordinate(mesh)), v) * ufl.dx))
+        b[: P.shape[1]] = P.T @ load.array
+    to_velocity = sp.hstack([P, sp.csr_matrix((P.shape[0], len(keep_p)))]).tocsr()
+    return K, b, to_velocity
+
+
+def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix, int]:
+    """The eliminated saddle-point matrix with the gauges (``plain_periodic_system``), and its size."""
+    K = plain_periodic_system(frame, nx, ny)[0]
     return K, K.shape[0]
 
 
