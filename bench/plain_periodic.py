@@ -31,8 +31,7 @@ PLAIN_REFERENCES = {"pord": MumpsOptions(ordering=4), "amd": MumpsOptions(orderi
 def plain_periodic_system(frame: Frame, nx: int, ny: int, force=None) -> tuple[sp.csr_matrix, np.ndarray, sp.csr_matrix]:
     """The eliminated saddle-point matrix [[PᵀAP, PᵀBᵀ], [BP, 0]] with the gauges, the load
     vector of the body force ``force(x)`` (a UFL vector of the coordinates; zero if None), and the
-    map from the kept unknowns to the Q2 velocity dofs (the solution's velocity is that map's
-    product with it)."""
+    matrix taking a solution to the Q2 velocity dofs (x, y interleaved; tests/test_bench.py)."""
     import ufl
     from dolfinx import fem
     from dolfinx.fem.petsc import assemble_matrix, assemble_vector

@@ -13,11 +13,14 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import ufl
+from dolfinx.fem import functionspace
+from mpi4py import MPI
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from plain_periodic import PLAIN_REFERENCES, plain_periodic_factorisation, plain_periodic_system  # noqa: E402
 
 from bpf.core.frame import Frame  # noqa: E402
+from bpf.core.mesh import create_frame_mesh  # noqa: E402
 
 pytestmark = pytest.mark.serial_only  # the reference is assembled on one process (the bench runs it so)
 
@@ -30,22 +33,17 @@ def shear_waves(x):
     return ufl.as_vector((ufl.sin(2 * ufl.pi * x[1] / H), ufl.sin(2 * ufl.pi * x[0] / L)))
 
 
-def velocity_error(n: int) -> tuple[float, int, int]:
+def velocity_error(n: int) -> tuple[float, int]:
     """Largest nodal velocity error of the plain matrix's solution for ``shear_waves`` on n × n
-    (relative to the largest velocity), the matrix's size and its stored entries."""
+    (relative to the largest velocity), and the matrix's size."""
     frame = Frame(L, H, 1.0, ETA)
     K, b, to_velocity = plain_periodic_system(frame, n, n, shear_waves)
     assert abs(K - K.T).max() < 1e-14 * abs(K).max()  # symmetric (to assembly round-off): LDLᵀ applies
     u = (to_velocity @ spla.spsolve(sp.csc_matrix(K), b)).reshape(-1, 2)
-    from dolfinx.fem import functionspace
-    from mpi4py import MPI
-
-    from bpf.core.mesh import create_frame_mesh
-
     mesh, _ = create_frame_mesh(MPI.COMM_SELF, frame, n, n)
     x = functionspace(mesh, ("Lagrange", 2, (2,))).tabulate_dof_coordinates()[:, :2]
     exact = np.column_stack([H ** 2 * np.sin(2 * np.pi * x[:, 1] / H), L ** 2 * np.sin(2 * np.pi * x[:, 0] / L)]) / (4 * np.pi ** 2 * ETA)
-    return float(np.abs(u - exact).max() / np.abs(exact).max()), K.shape[0], K.nnz
+    return float(np.abs(u - exact).max() / np.abs(exact).max()), K.shape[0]
 
 
 def test_plain_periodic_matrix_is_the_doubly_periodic_stokes_operator():
@@ -56,7 +54,7 @@ def test_plain_periodic_matrix_is_the_doubly_periodic_stokes_operator():
     velocity unknowns (the gauge node removed) and 3n² − 1 pressure dofs."""
     errors = {}
     for n in (6, 12):
-        errors[n], size, _ = velocity_error(n)
+        errors[n], size = velocity_error(n)
         assert size == 2 * (2 * n) ** 2 - 2 + 3 * n * n - 1
     assert errors[12] < 1e-4, errors
     assert errors[6] / errors[12] > 8.0, errors  # order > 3
