@@ -33,10 +33,7 @@ Run:  docker/run python3 bench/bench.py [--steps 20] [--only ten64] [--reuse bot
 from __future__ import annotations
 
 import argparse
-import csv
 import platform
-from collections.abc import Iterator
-from contextlib import contextmanager
 import resource
 import time
 from dataclasses import replace
@@ -56,58 +53,11 @@ from bpf.app.simulation import Simulation  # noqa: E402
 from bpf.app.case import ORDERINGS  # noqa: E402
 from bpf.core.problem import Assembled  # noqa: E402
 from plain_periodic import plain_periodic_factorisation  # noqa: E402  (bench/, the script's folder)
+from results_csv import Rows, appending  # noqa: E402,F401  (every bench script's CSV rows; re-exported)
 from bpf.core.mumps import Structure, make_solver  # noqa: E402
 from bpf.core.system import USER_ORDERING, MumpsOptions, field_rhs  # noqa: E402
 
 COMM = MPI.COMM_WORLD
-
-
-class Rows:
-    """The rows a run appends to a results CSV: each one flushed as written (a crash keeps the rows
-    before it) with its line on stdout; a no-op on the ranks that do not write."""
-
-    def __init__(self, writer: csv.DictWriter | None, fh=None):
-        self._writer, self._fh = writer, fh
-
-    @property
-    def fieldnames(self) -> list[str]:
-        return [] if self._writer is None else list(self._writer.fieldnames)
-
-    def write(self, row: dict, text: str | None = None) -> None:
-        if self._writer is None:
-            return
-        self._writer.writerow(row)
-        self._fh.flush()
-        if text is not None:
-            print(text, flush=True)
-
-
-@contextmanager
-def appending(path: Path, fields: list[str], write: bool = True) -> Iterator[Rows]:
-    """A results CSV opened to append rows with these fields.
-
-    The header goes first when the file is new or empty (a run killed before its first row leaves
-    an empty file). A file whose header is not ``fields`` holds an older layout: it is renamed aside
-    with a time stamp and a new file started, so that no row lands under another layout's header.
-    ``write=False`` on the ranks that do not write: nothing is opened."""
-    if not write:
-        yield Rows(None)
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.exists() and path.stat().st_size:
-        with path.open(newline="") as f:
-            header = next(csv.reader(f), [])
-        if header != list(fields):
-            aside = path.with_name(f"{path.stem}_{time.strftime('%Y%m%d%H%M%S')}{path.suffix}")
-            path.rename(aside)
-            print(f"{path.name} has another layout: kept as {aside.name}, a new file started", flush=True)
-    new = not path.exists() or path.stat().st_size == 0
-    with path.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fields)
-        if new:
-            w.writeheader()
-            fh.flush()
-        yield Rows(w, fh)
 
 
 def particles(n: int, major: float, minor: float, seed: int = 20051127, size: float = 1.0) -> list[dict]:

@@ -23,7 +23,7 @@ import numpy as np
 from mpi4py import MPI
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import appending  # noqa: E402
+from results_csv import appending  # noqa: E402
 
 from bpf.app.blas import dgemm_gflops  # noqa: E402
 from bpf.app.case import validate  # noqa: E402

@@ -24,7 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from bench import appending  # noqa: E402
+from results_csv import appending  # noqa: E402  (not bench.py, which patches the solve when imported)
 
 from bpf.app.blas import describe, dgemm_gflops, loaded_blas  # noqa: E402
 

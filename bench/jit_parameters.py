@@ -28,7 +28,7 @@ CACHE = MPI.COMM_WORLD.bcast(tempfile.mkdtemp(prefix="bpf-jit-bench-") if MPI.CO
 os.environ["XDG_CACHE_HOME"] = CACHE
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import appending  # noqa: E402
+from results_csv import appending  # noqa: E402
 
 from bpf.app.case import validate  # noqa: E402
 from bpf.app.simulation import Simulation  # noqa: E402

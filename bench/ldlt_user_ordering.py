@@ -37,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import appending  # noqa: E402
+from results_csv import appending  # noqa: E402
 from factor_structure import COMM, as_scipy, first_step, metis_order  # noqa: E402
 
 from bpf.core import ordering as bpf_ordering  # noqa: E402

@@ -38,6 +38,8 @@ from bpf.app.simulation import Simulation  # noqa: E402
 from bpf.core.ordering import compressed_order, pattern_graph, perm_in  # noqa: E402
 from bpf.core.system import USER_ORDERING, MumpsOptions  # noqa: E402
 
+bench.Assembled.solve = bench._solve  # without the bench's hook that copies each system for its bare re-solve
+
 CSV = Path(__file__).resolve().parent / "results_ordering_reuse.csv"
 STATIC = ("u", "p", "periodic")  # the fields whose rows and couplings do not change in a run
 MOVING = ("ring", "sliding")

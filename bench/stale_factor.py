@@ -24,7 +24,7 @@ from petsc4py import PETSc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "demos"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import appending  # noqa: E402
+from results_csv import appending  # noqa: E402
 from single_particle import case  # noqa: E402
 
 from bpf.app.case import validate  # noqa: E402

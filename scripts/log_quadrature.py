@@ -32,7 +32,7 @@ from bpf.app.simulation import Simulation
 from mpi4py import MPI
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
-from bench import appending  # noqa: E402  (the results CSV's layout guard)
+from results_csv import appending  # noqa: E402  (the results CSV's layout guard)
 
 COLUMNS = ("sigma_xy", "n1", "sigma_xy_polymer")
 

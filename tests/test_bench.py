@@ -68,3 +68,29 @@ def test_each_plain_reference_factorises_the_matrix(reference):
     assert out["plain_periodic_unknowns"] == 2 * 16 ** 2 - 2 + 3 * 64 - 1
     assert out["plain_periodic_factor_entries"] > 0
     assert out["plain_periodic_residual"] < 1e-10
+
+
+def test_demo_times_digest_and_quoted_results(tmp_path):
+    """bench/demo_times.py's record of a demo run: the series digest is equal for equal output
+    trees and changes with one byte or one file's name (so equal digests in bench/results_demos.csv
+    mean byte-identical results), and the quoted η_r are read from the runs' summaries."""
+    import json
+    import shutil
+
+    from demo_times import quoted, series_digest
+
+    a = tmp_path / "a" / "ten_particles"
+    for shape, eta in (("ellipses", 2.31614), ("disks", 2.31939)):
+        (a / shape).mkdir(parents=True)
+        (a / shape / "bulk.csv").write_text("step,t,sigma_xy\n0,0.0,2.5\n1,0.02,2.25\n")
+        (a / shape / "summary.json").write_text(json.dumps({"relative_viscosity": eta, "relative_viscosity_error": 0.05}))
+    b = tmp_path / "b" / "ten_particles"
+    shutil.copytree(a, b)
+    assert series_digest(a) == series_digest(b)
+    (b / "disks" / "bulk.csv").write_text("step,t,sigma_xy\n0,0.0,2.5\n1,0.02,2.26\n")
+    assert series_digest(a) != series_digest(b)
+    shutil.rmtree(b)
+    shutil.copytree(a, b)
+    (b / "disks" / "bulk.csv").rename(b / "disks" / "other.csv")
+    assert series_digest(a) != series_digest(b)
+    assert quoted("ten_particles", a) == "ellipses eta_r 2.3161 +- 0.0500; disks eta_r 2.3194 +- 0.0500"
