@@ -82,6 +82,10 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="the demos' --quick runs (a smoke test of this script)")
     ap.add_argument("--csv", type=Path, default=CSV)
     args = ap.parse_args()
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.size > 1:
+        ap.error("run it as one process: each demo starts its own (--workers, --ranks of the demo itself)")
     for demo in args.demos:
         if not (ROOT / "demos" / f"{demo}.py").exists():
             ap.error(f"no demo named {demo!r} (demos/{demo}.py)")
