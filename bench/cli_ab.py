@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import bench as B
-from plain_periodic import PLAIN_REFERENCES, plain_periodic_factorisation
+from plain_periodic import PLAIN_REFERENCES, plain_references_round
 from bpf.app.blas import dgemm_gflops
 from bpf.core.frame import Frame
 from bpf.core.problem import FrameProblem
@@ -98,8 +98,7 @@ def main(argv: list[str] | None = None) -> None:
 def plain_round(rows, row: dict, frame: Frame, nx: int, cli: float, over_plain: dict[str, list[float]], k: int) -> None:
     """One fresh factorisation of the plain matrix with each reference ordering (the order alternates
     by round), the CLI step's ratio to each, one CSV row."""
-    refs = list(over_plain) if k % 2 == 0 else list(reversed(over_plain))
-    seconds = {ref: plain_periodic_factorisation(frame, nx, nx, PLAIN_REFERENCES[ref])["plain_periodic_s"] for ref in refs}
+    seconds = plain_references_round(frame, nx, forward=k % 2 == 0)
     out = {key: row[key] for key in ("date", "case", "round", "steps", "bench_step_s", "cli_step_s", "dgemm_gflops")}
     for ref in over_plain:
         over_plain[ref].append(cli / seconds[ref])

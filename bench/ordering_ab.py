@@ -32,7 +32,7 @@ from petsc4py import PETSc
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402
 from bench import COMM, case, configurations  # noqa: E402
-from plain_periodic import PLAIN_REFERENCES, plain_periodic_factorisation  # noqa: E402
+from plain_periodic import PLAIN_REFERENCES, plain_references_round  # noqa: E402
 
 from bpf.core.frame import Frame  # noqa: E402
 
@@ -107,8 +107,8 @@ def main() -> None:
             frame = Frame(size, size, 1.0, 1.0)
 
             def references(k: int) -> None:
-                for ref in (plain if k % 2 else reversed(plain)):
-                    plain[ref].append(plain_periodic_factorisation(frame, nx, nx, PLAIN_REFERENCES[ref])["plain_periodic_s"])
+                for ref, seconds in plain_references_round(frame, nx, forward=k % 2 == 1).items():
+                    plain[ref].append(seconds)
 
             times, sigma, tm, _ = step_in_turn(sims, args.steps, references)
             diff = 0.0 if len(sims) == 1 else float(np.max(np.abs(np.array(sigma[1]) - np.array(sigma[0])) / np.abs(np.array(sigma[0]))))

@@ -10,6 +10,7 @@ constraints only add rows. Serial (the identification is done with scipy on one 
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,10 +29,20 @@ PLAIN_REFERENCES = {"pord": MumpsOptions(ordering=4), "amd": MumpsOptions(orderi
                     "bpf": MumpsOptions(ordering=USER_ORDERING)}
 
 
-def plain_periodic_system(frame: Frame, nx: int, ny: int, force=None) -> tuple[sp.csr_matrix, np.ndarray, sp.csr_matrix]:
+class PlainSystem(NamedTuple):
+    """The plain periodic problem: K u = b, ``to_velocity`` @ u the Q2 velocity dofs (x, y
+    interleaved) at the nodes ``points``."""
+
+    K: sp.csr_matrix
+    b: np.ndarray
+    to_velocity: sp.csr_matrix
+    points: np.ndarray
+
+
+def plain_periodic_system(frame: Frame, nx: int, ny: int, force=None) -> PlainSystem:
     """The eliminated saddle-point matrix [[PᵀAP, PᵀBᵀ], [BP, 0]] with the gauges, the load
     vector of the body force ``force(x)`` (a UFL vector of the coordinates; zero if None), and the
-    matrix taking a solution to the Q2 velocity dofs (x, y interleaved; tests/test_bench.py)."""
+    map of a solution to the velocity at the mesh's Q2 nodes (tests/test_bench.py)."""
     import ufl
     from dolfinx import fem
     from dolfinx.fem.petsc import assemble_matrix, assemble_vector
@@ -69,12 +80,12 @@ def plain_periodic_system(frame: Frame, nx: int, ny: int, force=None) -> tuple[s
         load = assemble_vector(fem.form(ufl.inner(force(ufl.SpatialCoordinate(mesh)), v) * ufl.dx))
         b[: P.shape[1]] = P.T @ load.array
     to_velocity = sp.hstack([P, sp.csr_matrix((P.shape[0], len(keep_p)))]).tocsr()
-    return K, b, to_velocity
+    return PlainSystem(K, b, to_velocity, x)
 
 
 def plain_periodic_matrix(frame: Frame, nx: int, ny: int) -> tuple[sp.csr_matrix, int]:
     """The eliminated saddle-point matrix with the gauges (``plain_periodic_system``), and its size."""
-    K = plain_periodic_system(frame, nx, ny)[0]
+    K = plain_periodic_system(frame, nx, ny).K
     return K, K.shape[0]
 
 
@@ -114,3 +125,11 @@ def plain_periodic_factorisation(frame: Frame, nx: int, ny: int, options: MumpsO
     for v in (A, b, x):
         v.destroy()
     return out
+
+
+def plain_references_round(frame: Frame, nx: int, forward: bool = True) -> dict[str, float]:
+    """Seconds of one fresh factorisation of the plain nx × nx matrix with each of
+    ``PLAIN_REFERENCES``, in their order or reversed (the interleaved benches alternate it by round,
+    so that no reference always meets the machine first)."""
+    refs = list(PLAIN_REFERENCES) if forward else list(reversed(PLAIN_REFERENCES))
+    return {ref: plain_periodic_factorisation(frame, nx, nx, PLAIN_REFERENCES[ref])["plain_periodic_s"] for ref in refs}

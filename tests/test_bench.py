@@ -13,14 +13,11 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import ufl
-from dolfinx.fem import functionspace
-from mpi4py import MPI
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from plain_periodic import PLAIN_REFERENCES, plain_periodic_factorisation, plain_periodic_system  # noqa: E402
 
 from bpf.core.frame import Frame  # noqa: E402
-from bpf.core.mesh import create_frame_mesh  # noqa: E402
 
 pytestmark = pytest.mark.serial_only  # the reference is assembled on one process (the bench runs it so)
 
@@ -37,11 +34,9 @@ def velocity_error(n: int) -> tuple[float, int]:
     """Largest nodal velocity error of the plain matrix's solution for ``shear_waves`` on n × n
     (relative to the largest velocity), and the matrix's size."""
     frame = Frame(L, H, 1.0, ETA)
-    K, b, to_velocity = plain_periodic_system(frame, n, n, shear_waves)
+    K, b, to_velocity, x = plain_periodic_system(frame, n, n, shear_waves)
     assert abs(K - K.T).max() < 1e-14 * abs(K).max()  # symmetric (to assembly round-off): LDLᵀ applies
     u = (to_velocity @ spla.spsolve(sp.csc_matrix(K), b)).reshape(-1, 2)
-    mesh, _ = create_frame_mesh(MPI.COMM_SELF, frame, n, n)
-    x = functionspace(mesh, ("Lagrange", 2, (2,))).tabulate_dof_coordinates()[:, :2]
     exact = np.column_stack([H ** 2 * np.sin(2 * np.pi * x[:, 1] / H), L ** 2 * np.sin(2 * np.pi * x[:, 0] / L)]) / (4 * np.pi ** 2 * ETA)
     return float(np.abs(u - exact).max() / np.abs(exact).max()), K.shape[0]
 
